@@ -53,6 +53,47 @@ def table3_rows(robot):
     return rows
 
 
+def write_conf13_argument(w, robot) -> None:
+    """Why Conf 1.3/1.4 miss 2.23 %: symmetry of the rod layout and superposition of gravity (computed live)."""
+    import dataclasses
+    import math
+
+    weightless = dataclasses.replace(robot, gravity_m_s2=0.0)
+    tips = {c: solve(robot, RodDrivenInputs(displacements_m=tuple(np.array(TABLE3[c][0]) * 1e-3))).tip * 1e3
+            for c in ("1.2", "1.3")}
+    arcs = {c: solve(weightless, RodDrivenInputs(displacements_m=tuple(np.array(d) * 1e-3))).tip * 1e3
+            for c, (d, _, _) in TABLE3.items()}
+    rot = np.array([[math.cos(4 * math.pi / 3), -math.sin(4 * math.pi / 3), 0],
+                    [math.sin(4 * math.pi / 3), math.cos(4 * math.pi / 3), 0], [0, 0, 1]])
+    turned = dataclasses.replace(robot, gravity_direction=tuple(rot @ np.array(robot.gravity_direction)))
+    sym = np.abs(solve(turned, RodDrivenInputs(displacements_m=tuple(np.array(TABLE3["1.3"][0]) * 1e-3))).shape
+                 - solve(robot, RodDrivenInputs(displacements_m=tuple(np.array(TABLE3["1.2"][0]) * 1e-3))).shape
+                 @ rot.T).max()
+    w("### Why Conf 1.3 and 1.4 cannot meet the claim from the printed model\n")
+    w("1. **Symmetry.** With Table 2's rod angles (module 1 at 0/120/240 deg, module 2 at 60/180/300 deg) Conf 1.3 "
+      "is Conf 1.2 rotated by exactly 240 deg and Conf 1.4 by 120 deg (every rod's displacement maps onto the "
+      "rod at the rotated angle). Every term of the model (constraint, backbone and rod bending, SMA anchors, "
+      "rod masses) is 3-fold symmetric, so the three differ only through the direction of gravity relative to "
+      f"the bend. Check: Conf 1.3 with gravity rotated by 240 deg equals Conf 1.2 rotated, max difference "
+      f"{sym:.1e} m (`tests/models/test_rod_driven_table3.py`).")
+    w("2. **Gravity is nearly linear here, and has no y component.** The paper's own planar rows show it: "
+      "relative to the weightless arc (+-174.27 mm), gravity shifts the tip x by "
+      f"{TABLE3['1.1'][1][0] - arcs['1.1'][0]:+.1f} / {TABLE3['1.2'][1][0] - arcs['1.2'][0]:+.1f} mm "
+      f"(measured, Conf 1.1 / 1.2) and {TABLE3['1.1'][2][0] - arcs['1.1'][0]:+.1f} / "
+      f"{TABLE3['1.2'][2][0] - arcs['1.2'][0]:+.1f} mm (paper's simulation): about the same whether the arm "
+      "bends with or against gravity. Ours: "
+      f"{tips['1.2'][0] - arcs['1.2'][0]:+.1f} mm for Conf 1.2, and for Conf 1.3 "
+      f"{tips['1.3'][0] - arcs['1.3'][0]:+.1f} mm in x but only {abs(tips['1.3'][1]) - abs(arcs['1.3'][1]):+.2f} mm in |y|.")
+    pred_meas = (arcs["1.3"][0] + TABLE3["1.2"][1][0] - arcs["1.2"][0], abs(arcs["1.3"][1]))
+    pred_sim = (arcs["1.3"][0] + TABLE3["1.2"][2][0] - arcs["1.2"][0], abs(arcs["1.3"][1]))
+    w("3. **So the paper's numbers contradict each other.** Superposing the paper's own Conf 1.2 gravity shift on "
+      f"the Conf 1.3 arc predicts ({pred_meas[0]:.1f}, {pred_meas[1]:.1f}) mm from its measurements and "
+      f"({pred_sim[0]:.1f}, {pred_sim[1]:.1f}) mm from its simulation, against the printed (-102.3, 110.2) and "
+      "(-110.4, 115.2): the printed |y| is 35-40 mm short with no load in y. The model's 6-7 % of L on these rows "
+      "is that gap. Closing it would need an input the paper does not print (different rod angles, a tracker "
+      "frame or scale, a D vector other than the one printed).\n")
+
+
 def main() -> None:
     robot = preset("yang-sma")
     table2 = preset("yang-sma-table2")
@@ -140,8 +181,9 @@ def main() -> None:
     w(f"Worst case: Conf {worst[0]}, {100 * worst[5] / L_MM:.2f} % of L. Conf 0, 1.1 and 1.2 (planar) meet the paper's "
       "2.23 %; **Conf 1.3 and 1.4 do not**: the model, like pure kinematics (|y| = 150.9 mm at zero gravity), "
       "puts |y| near 150 mm, whereas the paper's experiment *and its own simulation* give 110-117 mm. The notes "
-      "(§5) flag this gap as unexplained by the printed equations; something the paper does not report "
-      "(rod angles, frame, an offset of the tracker) differs. Not fitted away.\n")
+      "(§5) flag this gap as unexplained by the printed equations. Not fitted away; the next section shows why "
+      "no model built on the printed equations and Table 2 can close it.\n")
+    write_conf13_argument(w, robot)
     w("Conf 3.1-3.11 (-1 N tip load) have no printed coordinates (only the 19.6 mm / 2.23 % maximum for Conf 3.5), "
       "so they are shown in the figure, not scored.\n")
     w("![shapes](yang-sma-shapes.png)\n")
