@@ -19,6 +19,12 @@ Nothing unfiltered or unchecked reaches control: every reading is classified
                  them as a genuine step),
     "stuck"      ``stuck_samples`` identical readings in a row (a live 24-bit ADC never repeats exactly):
                  not fused, and the estimate is invalid until the reading moves,
+    "noisy"      a burst: ``burst_count`` of the last ``burst_window`` readings were rejected (saturated or
+                 scattered outliers).  While it lasts nothing is fused (an in-gate reading amid the burst
+                 is luck, not a measurement), the estimate is frozen with zero rate and invalid; it ends after
+                 ``clean_samples`` readings in a row that agree with each other, on whose mean the filter
+                 re-initialises.  (Without this, the gate widens as the prediction ages and the constant-
+                 velocity state extrapolates from the first noisy sample let through.)
     "none"       no reading this step (predict only);
 and ``valid`` is False when stuck, before the first fused reading, or when the last fused one is older
 than ``stale_s``.  A controller must not act on an invalid estimate.
@@ -26,6 +32,7 @@ than ``stale_s``.  A controller must not act on an invalid estimate.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +52,10 @@ class LoadcellFilterConfig:
     gate_sigma: float = 6.0             # assumed: a false rejection per ~5e8 samples of Gaussian noise
     max_outliers: int = 5               # assumed: 50 ms of consistent jump at 100 Hz is a real step
     stuck_samples: int = 8              # assumed: 8 exact repeats never happen with live ADC noise
+    burst_window: int = 20              # assumed: 0.2 s at 100 Hz
+    burst_count: int = 6                # assumed: > max_outliers, so a genuine step (5 agreeing outliers,
+                                        # then re-initialised) never counts as a burst
+    clean_samples: int = 20             # assumed: 0.2 s of agreeing readings end a burst
     stale_s: float = 0.1                # assumed: 10 missed samples at 100 Hz
     initial_std_n: float = 1.0          # before the first reading the force is unknown to ~1 N
 
@@ -56,6 +67,9 @@ class LoadcellFilterConfig:
                 raise ValueError(f"LoadcellFilterConfig: {name} must be > 0, got {getattr(self, name)}")
         if self.max_outliers < 1 or self.stuck_samples < 2:
             raise ValueError("LoadcellFilterConfig: max_outliers >= 1 and stuck_samples >= 2 needed")
+        if not self.max_outliers < self.burst_count <= self.burst_window or self.clean_samples < 2:
+            raise ValueError("LoadcellFilterConfig: max_outliers < burst_count <= burst_window and "
+                             "clean_samples >= 2 needed")
 
     @classmethod
     def paper_002(cls, **kw) -> "LoadcellFilterConfig":
@@ -83,7 +97,7 @@ class LoadcellFilter:
         self.kf.H = np.zeros((1, n))
         self.kf.H[0, 0] = 1.0
         self.kf.R = np.array([[self.config.noise_std_n ** 2]])
-        self.counts = {k: 0 for k in ("ok", "nan", "saturated", "outlier", "stuck", "none")}
+        self.counts = {k: 0 for k in ("ok", "nan", "saturated", "outlier", "stuck", "noisy", "none")}
         self._cache: tuple[float, np.ndarray, np.ndarray] | None = None
         self.reset()
 
@@ -97,6 +111,9 @@ class LoadcellFilter:
         self._last_raw: float | None = None
         self._repeat = 0
         self._outliers: list[float] = []
+        self._rejected: deque[bool] = deque(maxlen=self.config.burst_window)   # per reading: rejected?
+        self._noisy = False
+        self._clean: list[float] = []
 
     def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         if self._cache is not None and abs(self._cache[0] - dt) <= 1e-9 * dt:   # fixed rate: build once
@@ -121,22 +138,60 @@ class LoadcellFilter:
         t = float(t)
         if self._t is not None and t < self._t:
             raise ValueError(f"LoadcellFilter.step: time went backwards ({t} < {self._t})")
-        if self._t is not None and t > self._t and self._initialised:
+        if self._t is not None and t > self._t and self._initialised and not self._noisy:
             F, Q = self._matrices(t - self._t)
             self.kf.predict(F=F, Q=Q)
         self._t = t
         status = self._classify_and_fuse(t, reading_n)
         self.counts[status] += 1
         fresh = self._last_fused_t is not None and t - self._last_fused_t <= cfg.stale_s
-        valid = self._initialised and fresh and status != "stuck"
+        valid = self._initialised and fresh and status not in ("stuck", "noisy")
         rate = float(self.kf.x[1, 0]) if self.kf.dim_x == 2 else 0.0
         return LoadcellEstimate(t, float(self.kf.x[0, 0]), rate, math.sqrt(float(self.kf.P[0, 0])),
                                 status, valid)
 
     def _classify_and_fuse(self, t: float, reading_n: float | None) -> str:
-        cfg = self.config
         if reading_n is None:
-            return "none"
+            return "noisy" if self._noisy else "none"
+        status = self._classify_reading(t, reading_n)
+        if self._noisy:
+            if status == "nan":
+                self._clean = []
+            return "stuck" if status == "stuck" else "noisy" if status == "nan" else status
+        self._rejected.append(status in ("saturated", "outlier"))     # NaN has its own status and goes stale
+        if sum(self._rejected) >= self.config.burst_count:
+            self._enter_burst()
+            return "noisy"
+        return status
+
+    def _enter_burst(self) -> None:
+        self._noisy = True
+        self._clean = []
+        self._outliers = []
+        if self.kf.dim_x == 2:
+            self.kf.x[1, 0] = 0.0          # freeze: no extrapolation from a rate the burst corrupted
+
+    def _burst_reading(self, t: float, z: float) -> str:
+        """During a burst: collect agreeing readings; after ``clean_samples`` of them, restart on their mean."""
+        cfg = self.config
+        band = 2.0 * cfg.gate_sigma * cfg.noise_std_n
+        if not math.isfinite(z) or abs(z) >= cfg.full_scale_n:
+            self._clean = []
+            return "noisy"
+        self._clean.append(z)
+        if max(self._clean) - min(self._clean) > band:
+            self._clean = [z]
+        if len(self._clean) < cfg.clean_samples:
+            return "noisy"
+        self._init_on(sum(self._clean) / len(self._clean))
+        self._noisy = False
+        self._rejected.clear()
+        self._clean = []
+        self._last_fused_t = t
+        return "ok"
+
+    def _classify_reading(self, t: float, reading_n: float) -> str:
+        cfg = self.config
         z = float(reading_n)
         if not math.isfinite(z):
             return "nan"
@@ -145,6 +200,8 @@ class LoadcellFilter:
         self._last_raw = z
         if self._repeat >= cfg.stuck_samples:
             return "stuck"
+        if self._noisy:
+            return self._burst_reading(t, z)
         if abs(z) >= cfg.full_scale_n:
             return "saturated"
         if not self._initialised:
@@ -161,6 +218,7 @@ class LoadcellFilter:
             if max(recent) - min(recent) > 2.0 * cfg.gate_sigma * cfg.noise_std_n:
                 return "outlier"           # scattered spikes, not a step: keep rejecting
             self._init_on(sum(recent) / len(recent))   # a consistent jump: a real step, restart on it
+            self._rejected.clear()
         else:
             self.kf.update(np.array([[z]]))
         self._outliers = []

@@ -112,10 +112,38 @@ def test_single_spike_rejected_but_a_real_step_is_followed():
     statuses = [f.step((202 + k) * DT, 2.0 + noise()).status for k in range(10)]
     assert statuses[:4] == ["outlier"] * 4 and statuses[4] == "ok"
     assert f.step(212 * DT, 2.0 + noise()).force_n == pytest.approx(2.0, abs=0.01)
-    # scattered spikes never re-initialise
+    # scattered spikes never re-initialise; a run of them is a burst: invalid, estimate frozen
+    statuses = []
     for k in range(20):
         e = f.step((213 + k) * DT, 2.0 + (5.0 if k % 2 else -4.0) * (1 + 0.1 * k))
-        assert e.status in ("outlier", "saturated") and abs(e.force_n - 2.0) < 0.05
+        statuses.append(e.status)
+        assert e.status in ("outlier", "saturated", "noisy") and abs(e.force_n - 2.0) < 0.05
+    assert statuses[:cfg.burst_count - 1] == ["outlier"] * (cfg.burst_count - 1)
+    assert set(statuses[cfg.burst_count - 1:]) == {"noisy"} and not e.valid
+
+
+def test_a_noise_burst_is_never_fused_and_the_filter_recovers_after_it():
+    """20 N std noise (clipped at full scale) on a steady 1 N: without the burst state, in-gate samples let
+    through by the ageing prediction drag the constant-velocity estimate away (seen in HIL at 10.9 N)."""
+    cfg = LoadcellFilterConfig.paper_002()
+    f = LoadcellFilter(cfg)
+    rng = np.random.default_rng(8)
+    for k in range(100):
+        f.step(k * DT, 1.0 + 0.005 * rng.standard_normal())
+    during = [f.step((100 + k) * DT, float(np.clip(1.0 + 20.0 * rng.standard_normal(), -9.8113, 9.8113)))
+              for k in range(300)]
+    assert max(abs(e.force_n - 1.0) for e in during) < 0.05
+    assert not any(e.valid for e in during[cfg.burst_count:])
+    after = [f.step((400 + k) * DT, 1.0 + 0.005 * rng.standard_normal()) for k in range(40)]
+    first_valid = next(i for i, e in enumerate(after) if e.valid)
+    assert first_valid == cfg.clean_samples - 1
+    assert after[-1].status == "ok" and after[-1].force_n == pytest.approx(1.0, abs=0.01)
+    assert f.counts["noisy"] > 250
+
+
+def test_burst_settings_are_checked():
+    with pytest.raises(ValueError, match="max_outliers < burst_count <= burst_window"):
+        LoadcellFilterConfig(max_outliers=5, burst_count=5)
 
 
 def test_saturated_readings_are_not_fused():
