@@ -1,6 +1,9 @@
 """Fault injection, per run: from a bench's ``[faults]`` table, a ``--faults FILE`` or a dict.
 
     [faults]
+    time_base = "simulator"     # fault times from the simulator's start (default) or "host_start": from
+                                # the first NMT START the simulator receives (a fault lands at the same
+                                # point of the run however long the host takes to start and arm)
     drop_rate = 0.01            # probability that any frame the simulator sends is lost
     delay_s = 0.002             # extra latency of every frame, s
     jitter_s = 0.001            # plus a uniform 0..jitter_s, s (frames may reorder, as on a loaded bus)
@@ -31,6 +34,7 @@ from firmware_sim.params import Table
 from protocol.tomlfile import FileError, TomlFile
 
 SENSOR_MODES = ("stuck", "nan", "noise")
+TIME_BASES = ("simulator", "host_start")
 SENSOR_CLASSES = ("loadcell", "daq", "tracker", "regulator")
 
 
@@ -50,6 +54,7 @@ class FaultPlan:
     jitter_s: float = 0.0
     silence: tuple[tuple[float, float], ...] = ()
     events: tuple[FaultEvent, ...] = field(default_factory=tuple)
+    time_base: str = "simulator"    # "simulator" | "host_start" (see the module docstring)
 
     @property
     def active(self) -> bool:
@@ -61,6 +66,7 @@ class FaultPlan:
     @classmethod
     def parse(cls, table: Table, devices: dict) -> "FaultPlan":
         """``devices``: name -> device class (to check names and what each fault applies to)."""
+        time_base = table.choice("time_base", "simulator", TIME_BASES)
         drop = table.number("drop_rate", 0.0, 0.0, 1.0)
         delay = table.number("delay_s", 0.0, 0.0, 1.0)
         jitter = table.number("jitter_s", 0.0, 0.0, 1.0)
@@ -107,7 +113,7 @@ class FaultPlan:
                 events.append(FaultEvent(b, "saturation", name, None, -1.0))
         table.done()
         events.sort(key=lambda e: e.t)
-        return cls(drop, delay, jitter, tuple(silence), tuple(events))
+        return cls(drop, delay, jitter, tuple(silence), tuple(events), time_base)
 
 
 def plan_from(source, bench, devices: dict) -> FaultPlan:

@@ -49,6 +49,8 @@ class Simulator:
         self.plant = make_plant(bench, self.devices)
         self.faults: FaultPlan = plan_from(faults, bench, {n: fw.device_class for n, fw in self.devices.items()})
         self._events = list(self.faults.events)
+        # fault clock origin: the simulator's start, or (time_base = "host_start") the first NMT START heard
+        self.fault_origin: float | None = self.t0 if self.faults.time_base == "simulator" else None
         self._bus_rng = np.random.default_rng(np.random.SeedSequence([self.seed, 1_000_003]))
         self._delayed: list = []
         self._pending: deque = deque()       # real time: (arrival on the sim clock, message)
@@ -111,6 +113,8 @@ class Simulator:
             elif frame.kind == "NMT":
                 s = frame.signals
                 cls, node = int(s["target_class"]), int(s["target_node"])
+                if self.fault_origin is None and int(s["command"]) == self.spec.nmt_commands["START"]:
+                    self.fault_origin = t
                 for fw in self._order:
                     if (cls == 0 or cls == fw.cls.id) and (node == 255 or node == fw.node):
                         fw.on_nmt(t, int(s["command"]))
@@ -145,7 +149,7 @@ class Simulator:
 
     def _substep(self, t: float, plant: bool = True) -> None:
         self.t = t
-        rel = t - self.t0
+        rel = self._fault_time(t)
         while self._events and self._events[0].t <= rel + 1e-12:
             self._apply_event(self._events.pop(0), t)
         while self._pending and self._pending[0][0] <= t + 1e-12:
@@ -157,6 +161,10 @@ class Simulator:
         for fw in self._sensors:
             fw.tick(t, self.dt)
         self._flush(t)
+
+    def _fault_time(self, t: float) -> float:
+        """Time on the fault plan's clock, s (-inf before its origin: nothing is due yet)."""
+        return -math.inf if self.fault_origin is None else t - self.fault_origin
 
     def _apply_event(self, ev, t: float) -> None:
         fw = self.devices[ev.device]
@@ -170,7 +178,7 @@ class Simulator:
     # -- send ----------------------------------------------------------------------------------
     def _flush(self, t: float) -> None:
         plan = self.faults
-        rel = t - self.t0
+        rel = self._fault_time(t)
         for fw in self._order:
             if not fw.outbox:
                 continue

@@ -94,11 +94,11 @@ def make_bench(src: Path, tmp: Path, *, params: dict[str, dict] | None = None,
 def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: dict | Path | None = None,
                  params: dict[str, dict] | None = None, per_device: dict[str, dict] | None = None, seed: int = 0,
                  timeout_s: float = 60.0, during=None, sim_log: bool = False,
-                 sim_until_s: float | None = None) -> ScenarioRun:
+                 linger_s: float = 0.0) -> ScenarioRun:
     """Start the simulator (faults from ``faults``), run ``sequence`` with ``vsbench run`` on ``link``, wait
     for it (``timeout_s``), stop the simulator, and collect the run directory.  ``during(host, sim)`` is
     called once the host process has started (e.g. to SIGKILL it); its return value goes to ``extra``.
-    ``sim_until_s``: keep the simulator running until this simulator time (s) even after the host exits."""
+    ``linger_s``: keep the simulator running this long (s) after the host exits."""
     tmp.mkdir(parents=True, exist_ok=True)
     bench_path = make_bench(bench, tmp, params=params, per_device=per_device) if (params or per_device) else \
         write_variant(bench, tmp / "bench.toml")
@@ -128,8 +128,7 @@ def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: 
         finally:
             host.stop()
         ended = time.time()
-        if sim_until_s is not None:
-            time.sleep(max(0.0, sim.ready_wall + sim_until_s - time.time()))
+        time.sleep(max(0.0, ended + linger_s - time.time()))
         watch.stop()
         sim.stop()
     summary_path = out / "summary.json"

@@ -26,20 +26,30 @@ from protocol.trafficlog import read_log
 
 codec = get_codec()
 RELAXED_WATCHDOG = 0.5
-# Simulator time (s) of the mid-run faults.  The simulator starts first (its clock's zero is its ready
-# line); the host process then needs 2 s (idle machine) to 8 s (loaded 2-core machine) to import, arm and
-# reach its hold step, so the faults come at 12 s and the sequences hold long enough to contain them.
-FAULT_AT_S = 12.0
+# Mid-run faults are timed from the host's NMT START (the simulator's ``time_base = "host_start"``), so they
+# land at the same point of the run however long the host process takes to import and arm (2 s idle, 8 s
+# on a loaded 2-core machine).  The hold steps begin 1.3 s (yang-sma) and 3.4 s (isbister tension loop)
+# after START; 5 s puts every fault inside them.
+FAULT_AFTER_START_S = 5.0
 
 
-def assert_fault_came_mid_run(run, listener, fault_at_s: float = FAULT_AT_S) -> None:
-    """The injected fault's (simulator) time fell after the host armed (its NMT START, as the listener saw
-    it), i.e. during the steps."""
+def host_start_faults(**faults) -> dict:
+    """A [faults] table on the host-start clock."""
+    return {"time_base": "host_start", **faults}
+
+
+def fault_wall_time(listener) -> float:
+    """Wall time of the injected fault: the host's first NMT START as the listener saw it + FAULT_AFTER_START_S."""
     start = listener.wait_for(lambda r: r.name == "HOST_NMT" and r.signals["command"] == 1, 0)
-    assert start is not None, f"the host never sent NMT START\n{run.describe()}"
-    assert start.t < run.sim_ready_wall + fault_at_s - 0.5, \
-        f"the host armed {start.t - run.sim_ready_wall:.1f} s after the simulator started, after the fault " \
-        f"({fault_at_s} s): host start-up too slow\n{run.describe()}"
+    assert start is not None, "the host never sent NMT START"
+    return start.t + FAULT_AFTER_START_S
+
+
+def assert_fault_came_mid_run(run, listener) -> None:
+    """The host was still running its steps when the fault came (it did not finish or abort before it)."""
+    t_fault = fault_wall_time(listener)
+    assert run.host_ended_wall > t_fault, \
+        f"the host ended {t_fault - run.host_ended_wall:.1f} s before the fault was due\n{run.describe()}"
 
 
 def relaxed(bench_path, extra: dict | None = None) -> dict:
@@ -232,7 +242,7 @@ def test_added_latency_of_5_ms_is_survived_and_seen_in_the_command_round_trip(ud
 def test_device_reboot_mid_run_is_detected_and_the_run_aborts_safely(udp_link, listener, tmp_path):
     bench = ready("yang-sma")
     run = run_scenario(SEQUENCES / "yang-sma-long-hold.toml", bench, udp_link, tmp_path, per_device=relaxed(bench),
-                       faults={"reboot": [{"device": "rod12", "at_s": FAULT_AT_S}]})
+                       faults=host_start_faults(reboot=[{"device": "rod12", "at_s": FAULT_AFTER_START_S}]))
     with run.unless_frames_were_dropped():
         assert_fault_came_mid_run(run, listener)
         assert run.rc == 1, run.describe()
@@ -251,7 +261,7 @@ def test_sensor_nan_is_detected_and_the_run_aborts_safely(udp_link, listener, tm
     lc = load_bench(bench).by_role("tension:1").name
     run = run_scenario(SEQUENCES / "isbister-tension-long-hold.toml", bench, udp_link, tmp_path,
                        per_device=relaxed(bench),
-                       faults={"sensor": [{"device": lc, "mode": "nan", "start_s": FAULT_AT_S}]})
+                       faults=host_start_faults(sensor=[{"device": lc, "mode": "nan", "start_s": FAULT_AFTER_START_S}]))
     with run.unless_frames_were_dropped():
         assert_fault_came_mid_run(run, listener)
         assert run.rc == 1, run.describe()
@@ -275,15 +285,15 @@ def test_stuck_or_noisy_sensor_is_detected_and_never_fed_into_control_unfiltered
     bench = ready("isbister-endoscope")
     b = load_bench(bench)
     lc, motor = b.by_role("tension:1"), b.by_role("tendon:1")
-    fault = {"device": lc.name, "mode": mode, "start_s": FAULT_AT_S}
+    fault = {"device": lc.name, "mode": mode, "start_s": FAULT_AFTER_START_S}
     if mode == "noise":
-        fault.update(noise_std=20.0, end_s=FAULT_AT_S + 2.0)
+        fault.update(noise_std=20.0, end_s=FAULT_AFTER_START_S + 2.0)
     run = run_scenario(SEQUENCES / "isbister-tension-hold.toml", bench, udp_link, tmp_path,
-                       per_device=relaxed(bench), faults={"sensor": [fault]})
+                       per_device=relaxed(bench), faults=host_start_faults(sensor=[fault]))
     with run.unless_frames_were_dropped():
         assert run.rc is not None, run.describe()
         assert_fault_came_mid_run(run, listener)
-        t_fault = run.sim_ready_wall + FAULT_AT_S    # simulator time 0 is (just before) its ready line
+        t_fault = fault_wall_time(listener)
         flagged = [e for e in run.events if e.get("device") == lc.name and _names_a_sensor_problem(e)]
         aborted_naming_it = run.summary.get("aborted") and lc.name in run.summary.get("reason", "")
         if mode == "noise":
@@ -400,8 +410,8 @@ def test_bus_silence_is_detected_within_three_heartbeat_periods_and_the_run_abor
     bench = ready("yang-sma")
     b = load_bench(bench)
     run = run_scenario(SEQUENCES / "yang-sma-long-hold.toml", bench, udp_link, tmp_path, per_device=relaxed(bench),
-                       faults={"silence": [{"start_s": FAULT_AT_S, "end_s": FAULT_AT_S + 1.5}]},
-                       sim_until_s=FAULT_AT_S + 2.3)
+                       faults=host_start_faults(silence=[{"start_s": FAULT_AFTER_START_S, "end_s": FAULT_AFTER_START_S + 1.5}]),
+                       linger_s=2.0)
     with run.unless_frames_were_dropped():
         assert_fault_came_mid_run(run, listener)
         assert run.rc == 1, run.describe()

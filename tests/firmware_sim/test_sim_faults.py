@@ -113,3 +113,28 @@ def test_fault_table_errors_name_file_and_line(tmp_path):
             None, ("faults",), {"saturation": [{"device": "sma1", "start_s": 0.0}]}), {"sma1": "sma"})
     with pytest.raises(FileError, match="applies to"):
         EmbeddedRig(bench(), faults={"sensor": [{"device": "sma1", "mode": "nan", "start_s": 0.0}]})
+
+
+def test_host_start_time_base_counts_fault_times_from_the_first_nmt_start():
+    faults = {"time_base": "host_start", "reboot": [{"device": "rod12", "at_s": 0.3}],
+              "silence": [{"start_s": 0.5, "end_s": 0.6}]}
+    with EmbeddedRig(bench(), seed=0, faults=faults) as rig:
+        rig.heartbeat = True
+        rig.run(1.0)                         # no START yet: nothing fires, however long the host takes
+        assert rig.sim.fault_origin is None
+        assert [h.timestamp for h in rig.of("motor", "HEARTBEAT", 1)
+                if h.signals["state"] == SPEC.states["BOOT"]] == [0.0]
+        rig.nmt("START")
+        rig.run(1.0)
+        origin = rig.sim.fault_origin
+        assert origin == pytest.approx(1.0, abs=0.01)
+        boots = [h.timestamp for h in rig.of("motor", "HEARTBEAT", 1) if h.signals["state"] == SPEC.states["BOOT"]]
+        assert boots[1:] == [pytest.approx(origin + 0.3, abs=1e-6)]
+        times = [f.timestamp for f in rig.frames]
+        assert not [t for t in times if origin + 0.5 <= t < origin + 0.6]
+        assert [t for t in times if origin + 0.4 <= t < origin + 0.5]
+
+
+def test_unknown_time_base_is_refused_naming_the_key():
+    with pytest.raises(FileError, match=r"faults\.time_base: 'wall' is not one of simulator, host_start"):
+        EmbeddedRig(bench(), seed=0, faults={"time_base": "wall"})
