@@ -53,6 +53,23 @@ def table3_rows(robot):
     return rows
 
 
+def write_bounds_sensitivity(w) -> None:
+    """Stage 2 has four unknowns for three heated points: what the bounds decide (computed live)."""
+    from models.rod_driven.calibration import STAGE2_PARAMS
+
+    wide = {**STAGE2_PARAMS, "sma_austenite_start_c": (-400.0, 79.0), "friction_smoothing_m": (1e-5, 2e-2)}
+    fitted = calibrate(yang_sma_uncalibrated(), MEASURED_3N, stage2_params=wide)
+    pred = predict(fitted.robot, MEASURED_1N)
+    errs = " / ".join(f"{100 * (pred[k] - MEASURED_1N[k]) / MEASURED_1N[k]:+.1f}" for k in MEASURED_1N)
+    w("Stage 2 fits four unknowns to three heated points, so exact fits form a curve and the bounds pick the "
+      "point on it. With the bounds widened (A_s >= -400 degC, eps <= 20 mm) the fit ends inside them, at "
+      f"A_s = {fitted.values['sma_austenite_start_c']:.1f} degC and eps = {1e3 * fitted.values['friction_smoothing_m']:.2f} mm, "
+      f"and reproduces the 3 N series exactly as well; its 1 N prediction at 0 / 0.5 / 1 / 2 A is {errs} %, "
+      "so the 2 A point then misses the 15 % bound. The preset keeps eps <= 3 mm, the widest pre-sliding "
+      "we accept as clamp compliance rather than slip. One more heated point at 3 N (another current) would "
+      "make the fit determined.\n")
+
+
 def write_conf13_argument(w, robot) -> None:
     """Why Conf 1.3/1.4 miss 2.23 %: symmetry of the rod layout and superposition of gravity (computed live)."""
     import dataclasses
@@ -216,6 +233,7 @@ def main() -> None:
       "pre-sliding: lever and thread compliance) rather than rigid Coulomb stick. "
       "The stored preset values are these fitted values (`presets.CALIBRATED_3N`); "
       "`tests/models/test_rod_driven_calibration.py` re-runs the fit and checks them.\n")
+    write_bounds_sensitivity(w)
     w("### Validation on the level not fitted (1 N)\n")
     w("| current | measured (mm) | model (mm) | error |")
     w("|---|---|---|---|")
