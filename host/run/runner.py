@@ -103,6 +103,7 @@ class Runner:
         self.event("run_start", sequence=self.sequence.name, bench=self.bench.name, mode=self.mode,
                    control_rate_hz=self.bench.control_rate_hz)
         try:
+            self.prepare()
             self.arm()
             for _ in self.run_steps(self.sequence.steps, {}):
                 self.cycle()
@@ -121,6 +122,32 @@ class Runner:
         summary = self.finish(aborted, reason, step_at_stop)
         return RunResult(not aborted, aborted, reason, summary.get("aborted_step", {}).get("label") if aborted else None,
                          code, summary)
+
+    # -- before arming -------------------------------------------------------------------------
+    def prepare(self) -> None:
+        """Heavy set-up before any device is commanded: the tip model (imports, Jacobian solves) of a
+        sequence with track_tip steps, which would otherwise stall the loop at the step's start."""
+        if _has_step(self.sequence.steps, "track_tip") and self._tip_model is None:
+            from host.run.tip_tracking import RodDrivenTipModel
+
+            self._tip_model = RodDrivenTipModel(self.bench.preset)
+
+    def while_cycling(self, fn, *args):
+        """``fn(*args)`` without starving the bus (use with ``yield from``).  In real time it runs in a worker
+        thread while this loop keeps cycling (command refresh inside the devices' watchdog, heartbeats,
+        logging); on the simulated clock it runs directly, since no device time passes meanwhile."""
+        if not self.clock.is_real_time:
+            return fn(*args)
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vsbench-model")
+        try:
+            future = pool.submit(fn, *args)
+            while not future.done():
+                yield
+            return future.result()
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)   # an abort must not wait for the computation
 
     # -- arming ------------------------------------------------------------------------------
     def arm(self) -> None:
@@ -755,7 +782,7 @@ class Runner:
         ctl = make_tip_controller(model, f["feedforward"], 0.999 * lo, 0.999 * hi)
         target = [float(v) for v in f["tip"]]
         try:
-            ff = ctl.set_target(target)
+            ff = yield from self.while_cycling(ctl.set_target, target)
         except Exception as exc:
             raise RunAborted(f"{step.describe()} at {step.where}: feedforward: {exc}") from None
         for r in model.roles:
@@ -813,6 +840,11 @@ class Runner:
                 inner[f["variable"]] = float(i)
             yield from self.run_steps(step.children, inner)
         return {"count": f["count"]}
+
+
+def _has_step(steps, step_type: str) -> bool:
+    """Whether ``step_type`` occurs anywhere in ``steps`` (sweep and repeat bodies included)."""
+    return any(s.type == step_type or _has_step(s.children or (), step_type) for s in steps)
 
 
 def _tag(rec: dict) -> str:
