@@ -143,7 +143,7 @@ def test_short_run_completes_over_each_transport(interface, tmp_path):
 @pytest.mark.parametrize("example", sorted(p.name for p in EXAMPLES.glob("*.toml")) or ["none"])
 def test_example_sequence_in_real_time(example, tmp_path):
     """Every example of examples/ in real time against the simulator process over udp_multicast.  Only the
-    shortest runs by default (the others take 25-60 s of real time each: too long for the suite's budget);
+    shortest runs by default (the others take 20-170 s of real time each: too long for the suite's budget);
     `VSBENCH_HIL_ALL_EXAMPLES=1 pytest hil` runs them all."""
     import os
     import tomllib
@@ -158,7 +158,7 @@ def test_example_sequence_in_real_time(example, tmp_path):
     seq = tomllib.loads(path.read_text())["sequence"]
     bench = (path.parent / seq["bench"]).resolve()
     with open_link("udp_multicast") as link, Listener("udp_multicast", link.host_channel, link.port) as ear:
-        run = run_scenario(path, bench, link, tmp_path, per_device=relaxed(bench), timeout_s=150)
+        run = run_scenario(path, bench, link, tmp_path, per_device=relaxed(bench), timeout_s=400)
         heard = ear.count()
     with run.unless_frames_were_dropped():
         assert run.rc == 0, run.describe()
