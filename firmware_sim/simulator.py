@@ -61,6 +61,7 @@ class Simulator:
         self.frames_dropped = 0
         self.frames_received = 0
         self.rx_malformed = 0
+        self._bad_lines_seen = 0
         self.send_errors = 0
         self.lagging_substeps = 0
         if not clock.is_real_time and hasattr(bus, "preserve_timestamps"):
@@ -69,9 +70,17 @@ class Simulator:
         self._flush(self.t)
 
     # -- receive -------------------------------------------------------------------------------
+    def _count_bad_lines(self) -> None:
+        """Lines a serial (slcan) bus dropped because they did not parse: malformed frames received."""
+        bad = getattr(self.bus, "bad_lines", 0)
+        if bad != self._bad_lines_seen:
+            self.rx_malformed += bad - self._bad_lines_seen
+            self._bad_lines_seen = bad
+
     def _drain(self) -> None:
         while True:
             msg = self.bus.recv(timeout=0.0)
+            self._count_bad_lines()
             if msg is None:
                 break
             self.frames_received += 1
@@ -83,6 +92,7 @@ class Simulator:
         frame to the firmware at the substep it arrived in (the watchdog never sees a false gap)."""
         while True:
             msg = self.bus.recv(timeout=0.0)
+            self._count_bad_lines()
             if msg is None:
                 break
             self.frames_received += 1

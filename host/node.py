@@ -62,6 +62,7 @@ class HostNode:
         self.frames_sent = 0
         self.frames_received = 0
         self.malformed = 0
+        self._bad_lines_seen = 0
         self.foreign = 0                 # valid frames of devices not in the bench
         self.send_errors = 0
         self.last_rx_t: float | None = None
@@ -112,6 +113,7 @@ class HostNode:
         real = self.clock.is_real_time
         while n < max_frames:
             msg = self.bus.recv(timeout=0.0)
+            self._count_bad_lines()
             if msg is None:
                 return n
             n += 1
@@ -132,6 +134,13 @@ class HostNode:
                 continue
             self._dispatch(frame, now)
         return n
+
+    def _count_bad_lines(self) -> None:
+        """A serial (slcan) bus drops lines that do not parse; each counts as a malformed frame."""
+        bad = getattr(self.bus, "bad_lines", 0)
+        if bad != self._bad_lines_seen:
+            self.malformed += bad - self._bad_lines_seen
+            self._bad_lines_seen = bad
 
     def _log(self, msg) -> None:
         # One bus per log: the channel is dropped, because python-can's BLF writer turns the digits of a

@@ -74,9 +74,10 @@ def open_bus(cfg: BusConfig):
     if cfg.interface == "virtual":
         return can.Bus(interface="virtual", channel=cfg.channel, receive_own_messages=cfg.receive_own_messages,
                        **kwargs)
+    from protocol.slcan_line import TolerantSlcanBus
+
     kwargs.setdefault("sleep_after_open", 0.0)
-    return can.Bus(interface="slcan", channel=cfg.channel, tty_baudrate=cfg.tty_baudrate, bitrate=cfg.bitrate,
-                   **kwargs)
+    return TolerantSlcanBus(channel=cfg.channel, tty_baudrate=cfg.tty_baudrate, bitrate=cfg.bitrate, **kwargs)
 
 
 def socketcan_available(channel: str = "vcan0") -> tuple[bool, str]:
