@@ -7,14 +7,13 @@ least squares on the relative deflection errors; ``predict`` evaluates a series.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from .params import RodDrivenRobot
+from .params import RodDrivenRobot, with_params
 from .solver import RodDrivenInputs, solve
 
 # (tip load N, SMA current A) -> measured absolute tip x-deflection, m.  Paper 000 §5.4-5.5, Figs. 15-16.
@@ -25,20 +24,6 @@ MEASURED_3N = {(3.0, 0.0): 287.0e-3, (3.0, 0.5): 54e-3 + 233e-3 / 1.21,
                (3.0, 1.0): 54e-3 + 233e-3 / 1.92, (3.0, 2.0): 135.0e-3}
 GRAVITY_ONLY_DEFLECTION_M = 54e-3  # Conf 0, §5.5 (Table 3 gives 53.6 mm)
 PAPER_STIFFNESS_RATIO_3N_2A = 2.87  # "287 %", §5.5
-
-
-def with_params(robot: RodDrivenRobot, values: dict) -> RodDrivenRobot:
-    """Copy of ``robot`` with fields set; ``"sma_thermal.h_w_m2k"`` style names reach nested params."""
-    top, nested = {}, {}
-    for name, v in values.items():
-        if "." in name:
-            outer, inner = name.split(".", 1)
-            nested.setdefault(outer, {})[inner] = v
-        else:
-            top[name] = v
-    for outer, inner in nested.items():
-        top[outer] = dataclasses.replace(getattr(robot, outer), **inner)
-    return dataclasses.replace(robot, **top)
 
 
 def _get(robot, name: str) -> float:

@@ -6,6 +6,7 @@ returns them all; tests check that none is missing.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field, fields
 
@@ -76,3 +77,17 @@ class RodDrivenRobot:
 def citations(robot) -> dict:
     """Field name -> source text of a parameter dataclass (paper table/equation or assumption)."""
     return {f.name: f.metadata.get("source", "") for f in fields(robot)}
+
+
+def with_params(robot: RodDrivenRobot, values: dict) -> RodDrivenRobot:
+    """Copy of ``robot`` with fields set; ``"sma_thermal.h_w_m2k"`` style names reach nested params."""
+    top, nested = {}, {}
+    for name, v in values.items():
+        if "." in name:
+            outer, inner = name.split(".", 1)
+            nested.setdefault(outer, {})[inner] = v
+        else:
+            top[name] = v
+    for outer, inner in nested.items():
+        top[outer] = dataclasses.replace(getattr(robot, outer), **inner)
+    return dataclasses.replace(robot, **top)

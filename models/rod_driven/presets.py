@@ -51,7 +51,7 @@ def yang_sma_uncalibrated() -> RodDrivenRobot:
 
 def yang_sma() -> RodDrivenRobot:
     """Paper 000 prototype (Table 2) with the unknowns calibrated on the 3 N series."""
-    from .calibration import with_params
+    from .params import with_params   # not .calibration: that imports scipy.optimize (0.7 s)
     return with_params(yang_sma_uncalibrated(), CALIBRATED_3N)
 
 
