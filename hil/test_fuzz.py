@@ -250,8 +250,10 @@ def test_firmware_process_counts_every_bad_frame_and_nothing_actuates(udp_link, 
     from hil.scenario import make_bench
 
     src = sim_bench_path()
-    # watchdog 0.5 s: the subject is fuzzing, not a simulator starved of CPU on a loaded machine
-    path = make_bench(src, tmp_path, per_device={d.name: {"watchdog_timeout_s": 0.5} for d in load_bench(src).devices})
+    # watchdog 2 s: the subject is fuzzing, not a host heartbeat thread starved of CPU on a loaded machine (the
+    # host node here decodes the fuzzer's 5,000 frames/s too; one clean-clone run on a slow day faulted a
+    # device at 0.5 s)
+    path = make_bench(src, tmp_path, per_device={d.name: {"watchdog_timeout_s": 2.0} for d in load_bench(src).devices})
     bench = load_bench(path)
     with SimProcess(path, udp_link, seed=4) as sim:
         clock = RealClock()
@@ -289,8 +291,10 @@ def test_firmware_process_counts_every_bad_frame_and_nothing_actuates(udp_link, 
     mine = [r for r in listener.records() if t_start <= r.t <= t_end and _decodes(r)]
     heartbeats = [r for r in mine if r.name.endswith("_HEARTBEAT") and not r.name.startswith("HOST")]
     assert heartbeats
+    emcy = [(r.name, r.signals) for r in mine if r.name.endswith("_EMCY")
+            and r.signals.get("fault_code") != codec.spec.faults["MALFORMED_FRAME"].code]
     assert {r.signals["state"] for r in heartbeats} == {codec.spec.states["OPERATIONAL"]}, \
-        "a bad frame changed a device's state"
+        f"a bad frame changed a device's state; emergencies other than MALFORMED_FRAME: {emcy}"
     assert sum(r.signals["rx_errors"] for r in heartbeats[-len(bench.devices):]) > 0
     for r in mine:
         if r.name.startswith("SMA") and r.name.endswith("_STATUS"):
