@@ -25,6 +25,7 @@ from firmware_sim.registry import make_firmware
 from protocol.codec import get_codec
 from protocol.errors import ProtocolError
 from protocol.spec import load_spec
+from protocol.transport import take_bad_lines
 
 
 class Simulator:
@@ -61,7 +62,6 @@ class Simulator:
         self.frames_dropped = 0
         self.frames_received = 0
         self.rx_malformed = 0
-        self._bad_lines_seen = 0
         self.send_errors = 0
         self.lagging_substeps = 0
         if not clock.is_real_time and hasattr(bus, "preserve_timestamps"):
@@ -70,21 +70,14 @@ class Simulator:
         self._flush(self.t)
 
     # -- receive -------------------------------------------------------------------------------
-    def _count_bad_lines(self) -> None:
-        """Lines a serial (slcan) bus dropped because they did not parse: malformed frames received."""
-        bad = getattr(self.bus, "bad_lines", 0)
-        if bad != self._bad_lines_seen:
-            self.rx_malformed += bad - self._bad_lines_seen
-            self._bad_lines_seen = bad
-
     def _drain(self) -> None:
         while True:
             msg = self.bus.recv(timeout=0.0)
-            self._count_bad_lines()
             if msg is None:
                 break
             self.frames_received += 1
             self._dispatch(msg, self.t)
+        self.rx_malformed += take_bad_lines(self.bus)     # lines a serial (slcan) bus could not parse
 
     def _drain_timed(self, now: float) -> None:
         """Real time: queue received frames at their arrival time on the simulation clock (python-can
@@ -92,7 +85,6 @@ class Simulator:
         frame to the firmware at the substep it arrived in (the watchdog never sees a false gap)."""
         while True:
             msg = self.bus.recv(timeout=0.0)
-            self._count_bad_lines()
             if msg is None:
                 break
             self.frames_received += 1
@@ -106,6 +98,7 @@ class Simulator:
             if not self.t - 1.0 <= arrival <= now + 0.01:
                 arrival = now                     # a timestamp from another clock: take it as now
             self._pending.append((max(arrival, self.t), msg))
+        self.rx_malformed += take_bad_lines(self.bus)     # lines a serial (slcan) bus could not parse
 
     def _dispatch(self, msg, t: float) -> None:
         if msg.is_error_frame:

@@ -45,11 +45,13 @@ def fault_wall_time(listener) -> float:
     return start.t + FAULT_AFTER_START_S
 
 
-def assert_fault_came_mid_run(run, listener) -> None:
-    """The host was still running its steps when the fault came (it did not finish or abort before it)."""
+def assert_fault_came_mid_run(run, listener) -> float:
+    """The host was still running its steps when the fault came (it did not finish or abort before it);
+    returns the fault's wall time."""
     t_fault = fault_wall_time(listener)
     assert run.host_ended_wall > t_fault, \
         f"the host ended {t_fault - run.host_ended_wall:.1f} s before the fault was due\n{run.describe()}"
+    return t_fault
 
 
 def relaxed(bench_path, extra: dict | None = None) -> dict:
@@ -292,8 +294,7 @@ def test_stuck_or_noisy_sensor_is_detected_and_never_fed_into_control_unfiltered
                        per_device=relaxed(bench), faults=host_start_faults(sensor=[fault]))
     with run.unless_frames_were_dropped():
         assert run.rc is not None, run.describe()
-        assert_fault_came_mid_run(run, listener)
-        t_fault = fault_wall_time(listener)
+        t_fault = assert_fault_came_mid_run(run, listener)
         flagged = [e for e in run.events if e.get("device") == lc.name and _names_a_sensor_problem(e)]
         aborted_naming_it = run.summary.get("aborted") and lc.name in run.summary.get("reason", "")
         if mode == "noise":

@@ -20,6 +20,7 @@ from typing import Callable
 from protocol.codec import Codec, Frame, get_codec
 from protocol.errors import ProtocolError
 from protocol.spec import DeviceSpec, load_spec
+from protocol.transport import take_bad_lines
 
 HOST_STATES = {"IDLE": 0, "ARMED": 1, "RUNNING": 2, "STOPPING": 3}
 
@@ -62,7 +63,6 @@ class HostNode:
         self.frames_sent = 0
         self.frames_received = 0
         self.malformed = 0
-        self._bad_lines_seen = 0
         self.foreign = 0                 # valid frames of devices not in the bench
         self.send_errors = 0
         self.last_rx_t: float | None = None
@@ -113,9 +113,8 @@ class HostNode:
         real = self.clock.is_real_time
         while n < max_frames:
             msg = self.bus.recv(timeout=0.0)
-            self._count_bad_lines()
             if msg is None:
-                return n
+                break
             n += 1
             now = self.clock.now()
             if real or not msg.timestamp:
@@ -133,14 +132,8 @@ class HostNode:
                 self.malformed += 1
                 continue
             self._dispatch(frame, now)
+        self.malformed += take_bad_lines(self.bus)    # lines a serial (slcan) bus could not parse
         return n
-
-    def _count_bad_lines(self) -> None:
-        """A serial (slcan) bus drops lines that do not parse; each counts as a malformed frame."""
-        bad = getattr(self.bus, "bad_lines", 0)
-        if bad != self._bad_lines_seen:
-            self.malformed += bad - self._bad_lines_seen
-            self._bad_lines_seen = bad
 
     def _log(self, msg) -> None:
         # One bus per log: the channel is dropped, because python-can's BLF writer turns the digits of a

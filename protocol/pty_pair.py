@@ -38,7 +38,7 @@ class PtyPair:
     def _relay(self) -> None:
         peers = {self._m1: (self._m2, 0), self._m2: (self._m1, 1)}     # source -> (destination, direction)
         pending = {self._m1: bytearray(), self._m2: bytearray()}        # destination -> bytes not yet taken
-        direction = {self._m2: 0, self._m1: 1}                          # destination -> direction
+        direction = {dst: idx for dst, idx in peers.values()}          # destination -> direction
         while True:
             writable = [fd for fd, buf in pending.items() if buf]
             try:

@@ -19,7 +19,13 @@ class TolerantSlcanBus(slcanBus):
 
     def __init__(self, *args, **kwargs) -> None:
         self.bad_lines = 0
+        self._bad_lines_taken = 0
         super().__init__(*args, **kwargs)
+
+    def take_bad_lines(self) -> int:
+        """Lines dropped since the last call."""
+        new, self._bad_lines_taken = self.bad_lines - self._bad_lines_taken, self.bad_lines
+        return new
 
     def _recv_internal(self, timeout):
         for _ in range(MAX_BAD_LINES_PER_CALL):
@@ -36,3 +42,4 @@ class TolerantSlcanBus(slcanBus):
 
 
 _BAD = object()
+

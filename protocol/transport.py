@@ -80,6 +80,12 @@ def open_bus(cfg: BusConfig):
     return TolerantSlcanBus(channel=cfg.channel, tty_baudrate=cfg.tty_baudrate, bitrate=cfg.bitrate, **kwargs)
 
 
+def take_bad_lines(bus) -> int:
+    """Garbled lines ``bus`` dropped since the last call (a serial slcan line); 0 for any other bus."""
+    take = getattr(bus, "take_bad_lines", None)
+    return take() if take is not None else 0
+
+
 def socketcan_available(channel: str = "vcan0") -> tuple[bool, str]:
     """(True, "") when ``channel`` exists as a SocketCAN interface here, else (False, reason)."""
     import os

@@ -155,9 +155,10 @@ class LoadcellFilter:
             return "noisy" if self._noisy else "none"
         status = self._classify_reading(t, reading_n)
         if self._noisy:
-            if status == "nan":
+            if status == "nan":                # a NaN breaks the run of agreeing readings
                 self._clean = []
-            return "stuck" if status == "stuck" else "noisy" if status == "nan" else status
+                return "noisy"
+            return status
         self._rejected.append(status in ("saturated", "outlier"))     # NaN has its own status and goes stale
         if sum(self._rejected) >= self.config.burst_count:
             self._enter_burst()
@@ -175,7 +176,7 @@ class LoadcellFilter:
         """During a burst: collect agreeing readings; after ``clean_samples`` of them, restart on their mean."""
         cfg = self.config
         band = 2.0 * cfg.gate_sigma * cfg.noise_std_n
-        if not math.isfinite(z) or abs(z) >= cfg.full_scale_n:
+        if abs(z) >= cfg.full_scale_n:
             self._clean = []
             return "noisy"
         self._clean.append(z)

@@ -127,10 +127,16 @@ class Runner:
     def prepare(self) -> None:
         """Heavy set-up before any device is commanded: the tip model (imports, Jacobian solves) of a
         sequence with track_tip steps, which would otherwise stall the loop at the step's start."""
-        if _has_step(self.sequence.steps, "track_tip") and self._tip_model is None:
+        if _has_step(self.sequence.steps, "track_tip"):
+            self.tip_model()
+
+    def tip_model(self):
+        """The rod-driven tip model of this bench (built once)."""
+        if self._tip_model is None:
             from host.run.tip_tracking import RodDrivenTipModel
 
             self._tip_model = RodDrivenTipModel(self.bench.preset)
+        return self._tip_model
 
     def while_cycling(self, fn, *args):
         """``fn(*args)`` without starving the bus (use with ``yield from``).  In real time it runs in a worker
@@ -770,12 +776,9 @@ class Runner:
     def step_track_tip(self, step, f, bindings):
         """Hold the tip at a target: feedforward (model inverse) + PID trim on the tracker's smoothed tip,
         or the trim alone (host.run.tip_tracking); the final tip error is averaged over average_s."""
-        from host.run.tip_tracking import (RESEND_M, TRACKING_PROCESS_Q, RodDrivenTipModel, make_tip_controller,
-                                           tracker_filter)
+        from host.run.tip_tracking import RESEND_M, TRACKING_PROCESS_Q, make_tip_controller, tracker_filter
 
-        if self._tip_model is None:
-            self._tip_model = RodDrivenTipModel(self.bench.preset)
-        model = self._tip_model
+        model = self.tip_model()
         motors = [self.by_role[r] for r in model.roles]
         lo = max(m.position_limits()[0] for m in motors)
         hi = min(m.position_limits()[1] for m in motors)
