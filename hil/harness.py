@@ -67,7 +67,7 @@ class Link:
         return BusConfig(self.interface, self.host_channel, port=self.port)
 
     def sim_config(self) -> BusConfig:
-        return BusConfig(self.interface, self.sim_channel, port=self.port)
+        return BusConfig(self.interface, self.sim_channel, port=self.port, slcan_adapter=True)
 
     def cli_args(self, side: str = "host") -> list[str]:
         """``--interface/--channel[/--port]`` for a vsbench subcommand on ``side`` ("host" or "sim")."""

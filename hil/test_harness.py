@@ -113,11 +113,17 @@ def test_listener_refuses_groups_that_leave_the_machine():
 def test_slcan_link_carries_frames_between_its_two_ends():
     with open_link("slcan") as link:
         assert not link.listenable and link.sim_channel != link.host_channel
-        sim, host = open_bus(link.sim_config()), open_bus(link.host_config())
+        sim = open_bus(link.sim_config())                       # the adapter's end: closed until the host opens
+        hb = codec.encode("sma", "HEARTBEAT", 1, state=2, fault_code=0, counter=3, rx_errors=0)
+        sim.send(hb)
+        assert sim.frames_not_forwarded == 1
+        host = open_bus(link.host_config())
         try:
-            sim.send(codec.encode("sma", "HEARTBEAT", 1, state=2, fault_code=0, counter=3, rx_errors=0))
-            msg = host.recv(2.0)
-            assert msg is not None and codec.decode(msg).signals["counter"] == 3
+            msg, deadline = None, time.monotonic() + 2.0
+            while msg is None and time.monotonic() < deadline:  # a device's heartbeat, every 50 ms
+                sim.send(hb)
+                msg = host.recv(0.05)
+            assert msg is not None and codec.decode(msg).signals["counter"] == 3 and sim.channel_open
         finally:
             sim.shutdown()
             host.shutdown()

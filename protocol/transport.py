@@ -27,6 +27,7 @@ class BusConfig:
     bitrate: int = 1_000_000
     port: int = DEFAULT_UDP_PORT              # udp_multicast only
     tty_baudrate: int = 115_200               # slcan only
+    slcan_adapter: bool = False               # slcan only: this end is the USB-CAN adapter (the simulator)
     receive_own_messages: bool = False
     extra: dict = field(default_factory=dict)
 
@@ -77,7 +78,8 @@ def open_bus(cfg: BusConfig):
     from protocol.slcan_line import TolerantSlcanBus
 
     kwargs.setdefault("sleep_after_open", 0.0)
-    return TolerantSlcanBus(channel=cfg.channel, tty_baudrate=cfg.tty_baudrate, bitrate=cfg.bitrate, **kwargs)
+    return TolerantSlcanBus(channel=cfg.channel, tty_baudrate=cfg.tty_baudrate, bitrate=cfg.bitrate,
+                            adapter=cfg.slcan_adapter, **kwargs)
 
 
 def take_bad_lines(bus) -> int:

@@ -52,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         bench = load_bench(args.bench)
         cfg = BusConfig(interface=args.interface or bench.interface, channel=args.channel or bench.channel,
-                        bitrate=args.bitrate or bench.bitrate, port=args.port or DEFAULT_UDP_PORT)
+                        bitrate=args.bitrate or bench.bitrate, port=args.port or DEFAULT_UDP_PORT,
+                        slcan_adapter=True)   # over a serial line the simulator is the adapter's end
     except (FileError, TransportError) as exc:
         return usage(str(exc))
     log = None
@@ -89,7 +90,9 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
         sim.run(stop, duration=args.duration)
         print(f"vsbench sim: stopped after {sim.t - sim.t0:.3f} s, {sim.frames_sent} frames sent, "
-              f"{sim.frames_dropped} dropped, {sim.rx_malformed} malformed received", file=sys.stderr)
+              f"{sim.frames_dropped} dropped, {sim.rx_malformed} malformed received"
+              + (f", {bus.frames_not_forwarded} not forwarded (serial channel closed by the host)"
+                 if getattr(bus, "frames_not_forwarded", 0) else ""), file=sys.stderr)
         return 0
     finally:
         for s, h in old.items():

@@ -76,3 +76,84 @@ def test_a_side_that_stops_reading_overruns_without_blocking_the_other_direction
             os.close(b)
         t = time.perf_counter()
     assert time.perf_counter() - t < 1.0                          # close() did not hang on the relay
+
+
+def _read_until(fd: int, want: bytes, timeout_s: float = 2.0) -> bytes:
+    got, deadline = b"", time.monotonic() + timeout_s
+    while want not in got and time.monotonic() < deadline:
+        try:
+            got += os.read(fd, 4096)
+        except BlockingIOError:
+            time.sleep(0.005)
+    return got
+
+
+def _line(msg) -> bytes:
+    return f"t{msg.arbitration_id:03X}{msg.dlc}{bytes(msg.data).hex().upper()}\r".encode()
+
+
+def test_the_adapter_end_forwards_frames_only_while_the_host_has_the_channel_open():
+    hb = codec.encode("sma", "HEARTBEAT", 1, state=2, fault_code=0, counter=7, rx_errors=0)
+    with PtyPair() as pty:
+        adapter = open_bus(BusConfig("slcan", pty.paths[0], slcan_adapter=True))
+        host = _raw_end(pty.paths[1])               # the host's side, byte by byte
+        try:
+            adapter.send(hb)                        # channel closed: nothing on the line, counted
+            time.sleep(0.1)
+            try:
+                assert os.read(host, 4096) == b""   # not even the adapter's own commands: it sends none
+            except BlockingIOError:
+                pass
+            assert adapter.frames_not_forwarded == 1
+            os.write(host, _line(hb))               # a frame while closed is refused with a bell
+            assert adapter.recv(0.3) is None
+            assert _read_until(host, b"\a") == b"\a"
+            os.write(host, b"S8\rO\r")              # 1 Mbit/s, open: two acks
+            assert adapter.recv(0.3) is None and adapter.channel_open
+            assert _read_until(host, b"\r\r") == b"\r\r"
+            adapter.send(hb)
+            assert _read_until(host, _line(hb)) == _line(hb)
+            os.write(host, _line(hb))
+            msg = adapter.recv(1.0)
+            assert msg is not None and bytes(msg.data) == bytes(hb.data)
+            os.write(host, b"C\r")
+            assert adapter.recv(0.3) is None and not adapter.channel_open
+            _read_until(host, b"\r")
+            adapter.send(hb)
+            assert adapter.frames_not_forwarded == 2
+        finally:
+            os.close(host)
+            adapter.shutdown()
+
+
+def test_the_host_end_discards_what_waited_before_it_opened_and_reads_split_and_bulk_lines():
+    frames = [codec.encode("tracker", "STATUS", 2, marker=1, valid=1, x=0.001 * i, y=0.0, z=0.5) for i in range(2000)]
+    with PtyPair() as pty:
+        adapter = _raw_end(pty.paths[1])
+        os.write(adapter, _line(frames[0]) * 50)    # stale: in the line before the host is there
+        time.sleep(0.1)
+        host = open_bus(BusConfig("slcan", pty.paths[0]))
+        try:
+            assert _read_until(adapter, b"O\r").endswith(b"O\r")    # the host opened the channel
+            first = _line(frames[1])
+            os.write(adapter, first[:6])            # one line in two pieces
+            time.sleep(0.05)
+            os.write(adapter, first[6:] + b"\r")    # and an ack, which is not a frame
+            msg = host.recv(1.0)
+            assert msg is not None and bytes(msg.data) == bytes(frames[1].data)
+            blob = b"".join(_line(f) for f in frames[2:])
+            sent, deadline = 0, time.monotonic() + 10.0
+            while sent < len(blob) and time.monotonic() < deadline:   # ~50 kB at once, as after a stall
+                try:
+                    sent += os.write(adapter, blob[sent:sent + 4096])
+                except BlockingIOError:
+                    time.sleep(0.001)
+            got, deadline = [], time.monotonic() + 10.0
+            while len(got) < len(frames) - 2 and time.monotonic() < deadline:
+                m = host.recv(0.2)
+                if m is not None:
+                    got.append(bytes(m.data))
+            assert got == [bytes(f.data) for f in frames[2:]] and host.bad_lines == 0
+        finally:
+            os.close(adapter)
+            host.shutdown()
