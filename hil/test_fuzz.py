@@ -335,8 +335,13 @@ def test_fuzz_during_a_real_run_is_counted_by_host_and_firmware_and_the_run_comp
                            targets=[(d.device_class, d.node) for d in bench.devices], start_delay_s=0.0)
         return fuzz.result(30.0)
 
-    run = run_scenario(SEQUENCES / "yang-sma-hold.toml", path, udp_link, tmp_path, per_device=relaxed,
-                       during=fuzz_in_the_hold)
+    # the hold outlasts the fuzzer's own start-up (a Python process: 1-3 s on a loaded 2-core machine) and its
+    # 0.8 s of sending, so that the host is there to count every frame
+    hold = (SEQUENCES / "yang-sma-hold.toml").read_text()
+    assert "duration_s = 2.0" in hold
+    sequence = tmp_path / "yang-sma-fuzz-hold.toml"
+    sequence.write_text(hold.replace("duration_s = 2.0", "duration_s = 6.0"))
+    run = run_scenario(sequence, path, udp_link, tmp_path, per_device=relaxed, during=fuzz_in_the_hold)
     with run.unless_frames_were_dropped():
         report = run.extra["during"]
         assert report is not None, f"the host never reached the hold\n{run.describe()}"
