@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 from scipy.integrate import solve_bvp
 
-from .kernels import rhs
+from .kernels import runtime_flags, rhs
 from .solver import RodProblem, RodSolverOptions
 
 
@@ -28,6 +28,7 @@ def rhs_columns(x, Y, par, cab, out):
     act = np.empty(nc)
     q = np.empty(nc)
     tsc = np.empty((nc, 3))
+    base = runtime_flags(x)[2]
     geo = np.empty((1, nc, 4))
     pre = np.zeros((1, 6))
     for j in range(m):
@@ -40,7 +41,7 @@ def rhs_columns(x, Y, par, cab, out):
             geo[0, i, 3] = cab[i, 0] * cab[i, 2] * np.cos(th)
         for k in range(18):
             y[k] = Y[k, j]
-        rhs(x[j], y, dy, vu, par, cab, act, pre, geo, 0, Jm, g, q, tsc, False)
+        rhs(x[j], y, dy, vu, par, cab, act, pre, geo, base, Jm, g, q, tsc, False)
         for k in range(18):
             out[k, j] = dy[k]
 

@@ -394,6 +394,15 @@ def _orthonormalize(y):
 
 
 @njit(cache=True)
+def runtime_flags(a):
+    """(True, False, 0) as run-time values, not compile-time literals: a literal True/False/0 at a call site
+    makes numba compile the callee (and all it calls) once per literal: the cold compile of a solve took 42 s
+    with literals and 18 s without, for warm solves about 10 % slower (2.2 against 2.0 ms)."""
+    yes = a.shape[0] >= 0
+    return yes, not yes, np.int64(a.shape[0] * 0)
+
+
+@njit(cache=True)
 def integrate(y, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths, kst, yt, vu, Jm, g, act, qs, tsc):
     """RK4 from s_nodes[0] to s_nodes[-1], y (18,) in place (initial -> final).
 
@@ -404,13 +413,14 @@ def integrate(y, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths, kst,
     K = s_nodes.shape[0]
     nc = cab.shape[0]
     status = 0
+    reuse, fresh, base = runtime_flags(s_nodes)
     for i in range(nc):
         lengths[i] = 0.0
     # strains at the base for a warm inner start
     for i in range(nc):
         act[i] = 1.0 if (cab[i, 3] <= s_nodes[0] < cab[i, 4]) else 0.0
     Jm[7, 0] = 0.0
-    if rhs(s_nodes[0], y, kst[0], vu, par, cab, act, pre, geo, 0, Jm, g, qs[0], tsc, False) < 0:
+    if rhs(s_nodes[0], y, kst[0], vu, par, cab, act, pre, geo, base, Jm, g, qs[0], tsc, fresh) < 0:
         status = -1
     if store:
         for j in range(18):
@@ -423,16 +433,16 @@ def integrate(y, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths, kst,
         sm = s + 0.5 * h
         for i in range(nc):
             act[i] = 1.0 if (cab[i, 3] <= sm < cab[i, 4]) else 0.0
-        st = rhs(s, y, kst[0], vu, par, cab, act, pre, geo, 2 * k, Jm, g, qs[0], tsc, False)
+        st = rhs(s, y, kst[0], vu, par, cab, act, pre, geo, 2 * k, Jm, g, qs[0], tsc, fresh)
         for j in range(18):
             yt[j] = y[j] + 0.5 * h * kst[0, j]
-        st2 = rhs(sm, yt, kst[1], vu, par, cab, act, pre, geo, 2 * k + 1, Jm, g, qs[1], tsc, True)
+        st2 = rhs(sm, yt, kst[1], vu, par, cab, act, pre, geo, 2 * k + 1, Jm, g, qs[1], tsc, reuse)
         for j in range(18):
             yt[j] = y[j] + 0.5 * h * kst[1, j]
-        st3 = rhs(sm, yt, kst[2], vu, par, cab, act, pre, geo, 2 * k + 1, Jm, g, qs[2], tsc, True)
+        st3 = rhs(sm, yt, kst[2], vu, par, cab, act, pre, geo, 2 * k + 1, Jm, g, qs[2], tsc, reuse)
         for j in range(18):
             yt[j] = y[j] + h * kst[2, j]
-        st4 = rhs(s + h, yt, kst[3], vu, par, cab, act, pre, geo, 2 * k + 2, Jm, g, qs[3], tsc, True)
+        st4 = rhs(s + h, yt, kst[3], vu, par, cab, act, pre, geo, 2 * k + 2, Jm, g, qs[3], tsc, reuse)
         if st < 0 or st2 < 0 or st3 < 0 or st4 < 0:
             status = -1
         for j in range(18):
@@ -505,7 +515,8 @@ def shoot(x, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, tol, 
     integration (the finite-difference perturbations do not store).
     """
     nint = 0
-    st = tip_residual(x, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, True, Y, VU, lengths,
+    store, probe, _ = runtime_flags(s_nodes)
+    st = tip_residual(x, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths,
                       kst, yt, vu, vu0, Jm, g, act, qs, tsc, res)
     nint += 1
     nr = _scaled_norm(res, fscale, mscale)
@@ -527,7 +538,7 @@ def shoot(x, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, tol, 
                 for j in range(3):
                     xt[j] = x[j]
                 xt[c] += delta
-                tip_residual(xt, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, False, Y, VU,
+                tip_residual(xt, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, probe, Y, VU,
                              lengths, kst, yt, vu, vu0, Jm, g, act, qs, tsc, rtrial)
                 nint += 1
                 for j in range(3):
@@ -573,7 +584,7 @@ def shoot(x, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, tol, 
         for ls in range(12 if fresh else 3):
             for j in range(3):
                 xt[j] = x[j] + alpha * dx[j]
-            st = tip_residual(xt, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, True, Y, VU,
+            st = tip_residual(xt, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, store, Y, VU,
                               lengths, kst, yt, vu, vu0, Jm, g, act, qs, tsc, rtrial)
             nint += 1
             stored_ok = False
@@ -609,7 +620,7 @@ def shoot(x, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, tol, 
         nr = nrt
     if not stored_ok:
         # the last stored integration was a rejected trial: store the returned state again
-        st = tip_residual(x, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, True, Y, VU, lengths,
+        st = tip_residual(x, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths,
                           kst, yt, vu, vu0, Jm, g, act, qs, tsc, res)
         nint += 1
         nr = _scaled_norm(res, fscale, mscale)
