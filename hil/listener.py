@@ -16,6 +16,7 @@ import ipaddress
 import threading
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import can
@@ -37,6 +38,12 @@ class Record:
     error: str | None         # why it did not decode
 
 
+@lru_cache(maxsize=4)
+def _parsed_dbc(path: str):
+    """The DBC parsed by plain cantools, once per process (0.85 s each time otherwise; listeners are read-only)."""
+    return cantools.database.load_file(path)
+
+
 class Listener:
     """Receives everything on a bus in a thread until ``close``; ``records(name)`` filters by message name."""
 
@@ -53,7 +60,7 @@ class Listener:
             self.bus = can.Bus(interface="virtual", channel=channel)
         else:
             raise ValueError(f"listener: cannot listen on {interface!r} (a serial line has no third party)")
-        self.db = cantools.database.load_file(str(dbc_path))
+        self.db = _parsed_dbc(str(dbc_path))
         self._by_id = {m.frame_id: m for m in self.db.messages}
         self._records: list[Record] = []
         self._cond = threading.Condition()

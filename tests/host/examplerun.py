@@ -3,6 +3,7 @@ check its frames.blf with python-can + cantools against the reported count."""
 from __future__ import annotations
 
 import json
+from functools import lru_cache
 from pathlib import Path
 
 import can
@@ -22,8 +23,13 @@ def run_example(name: str, out: Path, *extra: str) -> dict:
     return summary
 
 
+@lru_cache(maxsize=1)
+def _plain_cantools_db():
+    return cantools.database.load_file(str(DBC_PATH))
+
+
 def blf_frame_count(out: Path) -> int:
-    db = cantools.database.load_file(str(DBC_PATH))
+    db = _plain_cantools_db()
     n = 0
     for msg in can.BLFReader(str(out / "frames.blf")):
         db.decode_message(msg.arbitration_id, msg.data)
