@@ -232,18 +232,27 @@ class SimProcess(ManagedProcess):
     """``vsbench sim --bench FILE`` on ``link`` in real time, as its own process; ready when its bus is open."""
 
     def __init__(self, bench: str | Path, link: Link, *, seed: int = 0, duration_s: float | None = None,
-                 extra: list[str] | None = None, ready_timeout_s: float = READY_TIMEOUT_S) -> None:
+                 extra: list[str] | None = None, ready_timeout_s: float = READY_TIMEOUT_S,
+                 wait: bool = True) -> None:
         argv = vsbench_argv("sim", "--bench", str(bench), *link.cli_args("sim"), "--seed", str(seed))
         if duration_s is not None:
             argv += ["--duration", f"{duration_s:g}"]
         argv += list(extra or [])
         super().__init__(argv, name=f"sim[{Path(bench).stem}]")
-        try:
-            self.ready_line = self.wait_for_line(is_ready_line, ready_timeout_s)
-        except BaseException:
-            self.stop()
-            raise
-        self.ready_wall = time.time()
+        self.ready_line, self.ready_wall = None, None
+        if wait:
+            self.wait_ready(ready_timeout_s)
+
+    def wait_ready(self, timeout_s: float = READY_TIMEOUT_S) -> str:
+        """Block until the simulator printed its ready line (its bus is open); stops it on failure."""
+        if self.ready_line is None:
+            try:
+                self.ready_line = self.wait_for_line(is_ready_line, timeout_s)
+            except BaseException:
+                self.stop()
+                raise
+            self.ready_wall = time.time()
+        return self.ready_line
 
 
 class HostProcess(ManagedProcess):

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.bench_variant import dumps, write_variant
-from hil.harness import HostProcess, Link, SimProcess
+from hil.harness import READY_TIMEOUT_S, HostProcess, Link, SimProcess
 from hil.udp_drops import process_socket_drops
 
 SEQUENCES = Path(__file__).with_name("sequences")
@@ -114,11 +114,16 @@ def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: 
         extra_args += ["--log", str(log_path)]
     out = tmp / "run"
     extra: dict = {}
-    with SimProcess(bench_path, link, seed=seed, extra=extra_args) as sim:
-        host = HostProcess(sequence, link, out, bench=bench_path, extra=["--no-plots", "--quiet"])
+    # on a multicast group or CAN the host starts with the simulator, as a host powered up with its bench
+    # (both start-ups, about 3 s each, overlap); a serial adapter is opened by the host, so it comes second
+    together = link.interface != "slcan"
+    host_args = ["--no-plots", "--quiet"] + (["--wait-devices", f"{READY_TIMEOUT_S:g}"] if together else [])
+    with SimProcess(bench_path, link, seed=seed, extra=extra_args, wait=not together) as sim:
+        host = HostProcess(sequence, link, out, bench=bench_path, extra=host_args)
         started = time.time()
         watch = _DropWatch(sim.pid, host.pid).start()
         try:
+            sim.wait_ready()
             if during is not None:
                 extra["during"] = during(host, sim)
             rc = host.wait(timeout_s)

@@ -246,13 +246,13 @@ def test_device_reboot_mid_run_is_detected_and_the_run_aborts_safely(udp_link, l
     run = run_scenario(SEQUENCES / "yang-sma-long-hold.toml", bench, udp_link, tmp_path, per_device=relaxed(bench),
                        faults=host_start_faults(reboot=[{"device": "rod12", "at_s": FAULT_AFTER_START_S}]))
     with run.unless_frames_were_dropped():
-        assert_fault_came_mid_run(run, listener)
+        t_fault = assert_fault_came_mid_run(run, listener)
         assert run.rc == 1, run.describe()
         assert run.summary["aborted"] and "rebooted" in run.summary["reason"] and "rod12" in run.summary["reason"]
         assert run.events_of("reboot") and run.events_of("reboot")[0]["device"] == "rod12"
         boot = listener.wait_for(lambda r: r.name == "MOTOR1_HEARTBEAT" and r.signals["state"] == 0, 0,
-                                 since=run.host_started_wall)
-        assert boot is not None, "the listener saw no boot-up heartbeat of rod12"
+                                 since=t_fault - 0.1)     # not the first boot at power-up
+        assert boot is not None, "the listener saw no boot-up heartbeat of rod12 after the reboot"
         stop = listener.wait_for(lambda r: r.name == "HOST_NMT" and r.signals["command"] == 2, 0, since=boot.t)
         assert stop is not None and stop.t - boot.t < 1.0, "no NMT STOP within 1 s of the reboot"
         assert_safe_after(listener, load_bench(run.bench_path), stop.t + 0.05, "after the reboot abort")
@@ -477,7 +477,7 @@ def test_every_frame_the_simulator_sends_is_in_the_host_log_at_the_bus_budget(ud
             sent.append((msg.arbitration_id, bytes(msg.data)))
         assert len(sent) == run.sim_stats["sent"], "the simulator's log does not hold every frame it counted"
         host = [(m.arbitration_id, bytes(m.data)) for m in blf_device_frames(run)]
-        span = run.host_ended_wall - run.host_started_wall
+        span = run.host_ended_wall - max(run.host_started_wall, run.sim_ready_wall)   # both up
         assert len(host) > 3000 * 0.5 * span * 0.5, f"only {len(host)} device frames in {span:.1f} s"
         assert _is_window(host, sent), "the host's frames.blf misses frames the simulator sent"
         heard = device_frames_heard(listener)

@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--realtime", action="store_true", help="embedded mode on the wall clock")
     parser.add_argument("--no-plots", action="store_true", help="skip plots/*.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--wait-devices", type=float, default=None, metavar="S",
+                        help="on a bus: wait up to S s for every device's first heartbeat before arming, for devices "
+                             "powered up with the host (default: 5 heartbeat periods, at least 1 s)")
 
 
 def _error(text: str) -> int:
@@ -53,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
         return _error("--interface needs --channel")
     if args.channel and not args.interface:
         return _error("--channel needs --interface")
+    if args.wait_devices is not None and not 0.0 < args.wait_devices <= 600.0:
+        return _error(f"--wait-devices {args.wait_devices:g}: must be in (0, 600] s")
     try:
         sequence, bench = load_sequence(args.sequence, bench_path=args.bench)
     except FileError as exc:
@@ -106,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
     rundir = RunDir(out)
     node = HostNode(bench, host_bus, clock, rundir.frames, tick=tick)
     progress = _Progress(enabled=not args.quiet and sys.stdout.isatty())
-    runner = Runner(bench, sequence, node, rundir, operator, progress=progress.update, mode=mode)
+    runner = Runner(bench, sequence, node, rundir, operator, progress=progress.update, mode=mode,
+                    device_wait_s=args.wait_devices)
 
     def on_signal(signum, _frame):
         runner.request_stop("SIGINT" if signum == signal.SIGINT else "SIGTERM")

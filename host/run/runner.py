@@ -50,7 +50,8 @@ class RunResult:
 
 class Runner:
     def __init__(self, bench, sequence, node, rundir, operator, *, progress=None, configure: bool = True,
-                 arm_timeout_s: float | None = None, stop_record_s: float = 0.3, mode: str = "embedded") -> None:
+                 arm_timeout_s: float | None = None, stop_record_s: float = 0.3, mode: str = "embedded",
+                 device_wait_s: float | None = None) -> None:
         self.bench, self.sequence, self.node, self.rundir, self.operator = bench, sequence, node, rundir, operator
         self.clock = node.clock
         self.dt = 1.0 / bench.control_rate_hz
@@ -58,6 +59,7 @@ class Runner:
         self.configure = configure
         self.arm_timeout_s = arm_timeout_s if arm_timeout_s is not None else \
             max(1.0, 5 * max(d.heartbeat_period_s for d in bench.devices))
+        self.device_wait_s = device_wait_s if device_wait_s is not None else self.arm_timeout_s
         self.stop_record_s = stop_record_s
         self.mode = mode
         self.by_role = {d.role: node.proxies[d.name] for d in bench.devices}
@@ -160,12 +162,13 @@ class Runner:
         node = self.node
         node.set_host_state("IDLE")
         self.event("arming")
-        node.wait_for(lambda: all(p.heartbeat_t is not None and p.state != "BOOT" for p in node.proxies.values()),
-                      self.arm_timeout_s)
-        self.log_node_events(arming=True)
+        node.wait_for(lambda: all(p.heartbeat_t is not None for p in node.proxies.values()), self.device_wait_s)
         missing = [p.name for p in node.proxies.values() if p.heartbeat_t is None]
+        if not missing:
+            node.wait_for(lambda: all(p.state != "BOOT" for p in node.proxies.values()), self.arm_timeout_s)
+        self.log_node_events(arming=True)
         if missing:
-            raise RunAborted(f"arm: no heartbeat from {', '.join(missing)} within {self.arm_timeout_s:g} s")
+            raise RunAborted(f"arm: no heartbeat from {', '.join(missing)} within {self.device_wait_s:g} s")
         faulted = [f"{p.name} ({p.fault})" for p in node.proxies.values() if p.state == "FAULT"]
         if faulted:
             raise RunAborted(f"arm: device in FAULT: {', '.join(faulted)}; clear the fault first")

@@ -22,7 +22,7 @@ from protocol.transport import BusConfig, open_bus
 HEAD = '[sequence]\nname = "t"\nbench = "fake-bench.toml"\n'
 
 
-def run_sequence(tmp_path, body: str, inject=None, name="r"):
+def run_sequence(tmp_path, body: str, inject=None, name="r", **runner_options):
     hostfake.write_bench(tmp_path)
     p = tmp_path / "seq.toml"
     p.write_text(HEAD + textwrap.dedent(body))
@@ -39,7 +39,7 @@ def run_sequence(tmp_path, body: str, inject=None, name="r"):
     rd = RunDir(tmp_path / "run")
     node = HostNode(bench, host_bus, clock, rd.frames, tick=tick)
     try:
-        result = Runner(bench, seq, node, rd, SimOperator(fake)).run()
+        result = Runner(bench, seq, node, rd, SimOperator(fake), **runner_options).run()
     finally:
         fake_bus.shutdown()
         host_bus.shutdown()
@@ -146,6 +146,34 @@ def test_missing_device_refuses_to_arm(tmp_path):
     assert not result.ok
     s = json.loads((out / "summary.json").read_text())
     assert "arm: no heartbeat from lock1" in s["reason"] and s["aborted_step"]["type"] == "arm"
+
+
+def test_a_device_powered_up_late_is_waited_for_with_device_wait(tmp_path):
+    late = {}
+
+    def power_up_at_3_s(fake, t):
+        if "lock1" in fake.devices and not late:
+            late["lock1"] = fake.devices.pop("lock1")
+        elif t >= 3.0 and "lock1" not in fake.devices:
+            fake.devices["lock1"] = late["lock1"]
+
+    body = """
+        [[steps]]
+        type = "hold"
+        duration_s = 0.5
+        """
+    for sub in ("default", "waiting"):
+        (tmp_path / sub).mkdir()
+    result, _, out = run_sequence(tmp_path / "default", body, inject=power_up_at_3_s, name="late0")
+    s = json.loads((out / "summary.json").read_text())
+    assert not result.ok and "no heartbeat from lock1 within 1 s" in s["reason"]
+    late.clear()
+    result, _, out = run_sequence(tmp_path / "waiting", body, inject=power_up_at_3_s, name="late1", device_wait_s=5.0)
+    assert result.ok
+    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    started = next(e for e in events if e.get("type") == "state_change" and e.get("device") == "lock1"
+                   and e.get("to") == "OPERATIONAL")
+    assert started["t"] >= 3.0
 
 
 def test_heartbeat_loss_mid_run_aborts_with_the_step(tmp_path):

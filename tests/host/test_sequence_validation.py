@@ -192,6 +192,28 @@ def test_cli_refuses_bad_sequence_and_sends_nothing(tmp_path, capsys):
         listener.shutdown()
 
 
+@pytest.mark.parametrize("value", ["0", "-1", "601", "nan"])
+def test_cli_refuses_a_bad_device_wait_and_sends_nothing(tmp_path, capsys, value):
+    from host.cli.main import main
+
+    p = write(tmp_path, """
+        [[steps]]
+        type = "hold"
+        duration_s = 0.1
+        """)
+    channel = f"seqwait-{id(tmp_path)}"
+    listener = can.Bus(interface="virtual", channel=channel)
+    try:
+        code = main(["run", str(p), "--interface", "virtual", "--channel", channel, "--wait-devices", value,
+                     "--out", str(tmp_path / "run")])
+        assert code == 2
+        assert f"--wait-devices {value}: must be in (0, 600] s" in capsys.readouterr().err
+        assert listener.recv(timeout=0.3) is None
+        assert not (tmp_path / "run").exists()
+    finally:
+        listener.shutdown()
+
+
 def test_tip_target_solved_by_the_model_inverse_before_the_run(tmp_path):
     from protocol.bench_file import load_bench
 
