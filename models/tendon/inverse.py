@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from models.solution import Solution
 
@@ -41,6 +40,8 @@ def inverse_tensions(robot: TendonRobot, target_tip, tip_force=(0.0, 0.0, 0.0), 
                      max_iter: int = 40, fd_step: float = 1e-4, step_tolerance: float = 1e-7,
                      trust_radius: float = 1.0) -> InverseResult:
     """Tensions in [0, max_tension] N minimising |tip - target|^2 / L^2 + reg * |T|^2 / (1 N)^2."""
+    from scipy.optimize import lsq_linear   # here, not at import: loading models.tendon must not cost 0.7 s
+
     target = np.asarray(target_tip, dtype=float).reshape(3)
     n = len(robot.tendons)
     L = robot.rod.length
