@@ -3,8 +3,12 @@ from __future__ import annotations
 
 import argparse
 
+import pytest
+
 from hil.conftest import need_bench, need_runner, need_simulator
 from hil.scenario import SEQUENCES
+
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
 
 
 def parse(*argv: str) -> argparse.Namespace:

@@ -27,6 +27,8 @@ from protocol.tomlfile import TomlFile
 from protocol.trafficlog import FrameLog, read_log
 from protocol.transport import BusConfig, open_bus
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 codec = get_codec()
 FUZZ_FRAMES = 4000            # 0.8 s at 5,000 frames/s
 FUZZ_BURST = 50

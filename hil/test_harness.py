@@ -17,6 +17,8 @@ from protocol.codec import get_codec
 from protocol.tomlfile import TomlFile
 from protocol.transport import open_bus
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 codec = get_codec()
 
 TINY_BENCH = """

@@ -24,6 +24,8 @@ from protocol.codec import get_codec
 from protocol.errors import ProtocolError
 from protocol.trafficlog import read_log
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 codec = get_codec()
 RELAXED_WATCHDOG = 0.5
 # Mid-run faults are timed from the host's NMT START (the simulator's ``time_base = "host_start"``), so they

@@ -9,9 +9,12 @@ import time
 import uuid
 from pathlib import Path
 
+import pytest
 from can.interfaces.udp_multicast import UdpMulticastBus
 
 from protocol.trafficlog import decode_log
+
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCH = ROOT / "benches" / "sun-erem.toml"

@@ -14,6 +14,8 @@ import pytest
 
 from firmware_sim.testing import SimProcess
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 ROOT = Path(__file__).resolve().parents[2]
 DBC = ROOT / "protocol" / "bench.dbc"
 BENCH = ROOT / "benches" / "yang-sma.toml"

@@ -6,6 +6,8 @@ import pytest
 
 from test_sim_udp_acceptance import test_independent_listener_sees_every_heartbeat_at_its_period_and_decodes_every_frame as check
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 
 @pytest.mark.parametrize("bench_name", ["isbister-endoscope", "twin-pivot", "pam-manipulator"])
 def test_heartbeats_of_every_device_at_their_period(bench_name):

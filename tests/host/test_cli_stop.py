@@ -17,6 +17,8 @@ import pytest
 import hostfake
 from protocol.spec import DBC_PATH
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

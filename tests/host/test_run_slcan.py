@@ -13,6 +13,8 @@ import pytest
 
 from protocol.bench_file import load_bench
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

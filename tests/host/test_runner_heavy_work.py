@@ -13,6 +13,8 @@ from host.run import Runner
 from host.run.runner import _has_step
 from protocol.clock import RealClock, SimClock
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 
 def _drive(gen):
     """Exhaust a step-style generator; return (its return value, number of yields)."""

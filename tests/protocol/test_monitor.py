@@ -10,9 +10,12 @@ import uuid
 from pathlib import Path
 
 import can
+import pytest
 
 from protocol.codec import get_codec
 from protocol.transport import BusConfig, open_bus
+
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -6,9 +6,13 @@ from __future__ import annotations
 import os
 import time
 
+import pytest
+
 from protocol.codec import get_codec
 from protocol.pty_pair import BUFFER_BYTES, PtyPair
 from protocol.transport import BusConfig, open_bus
+
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
 
 codec = get_codec()
 

@@ -15,6 +15,8 @@ from protocol.codec import get_codec
 from protocol.pty_pair import PtyPair
 from protocol.transport import BusConfig, TransportError, open_bus, socketcan_available
 
+pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
+
 ROOT = Path(__file__).resolve().parents[2]
 PEER = Path(__file__).with_name("peer_echo.py")
 codec = get_codec()
