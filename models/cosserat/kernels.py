@@ -21,90 +21,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from models.small_linalg import lu_factor, lu_solve, solve_small
+
 NPAR = 18
 _MAX_INNER = 30
-
-
-@njit(cache=True)
-def solve_small(A, b, n):
-    """Gaussian elimination with partial pivoting on A[:n,:n] x = b[:n], in place; False if singular."""
-    for k in range(n):
-        p = k
-        amax = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > amax:
-                amax = abs(A[i, k])
-                p = i
-        if amax == 0.0 or not np.isfinite(amax):
-            return False
-        if p != k:
-            for j in range(n):
-                tmp = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = tmp
-            tmp = b[k]
-            b[k] = b[p]
-            b[p] = tmp
-        inv = 1.0 / A[k, k]
-        for i in range(k + 1, n):
-            fac = A[i, k] * inv
-            if fac != 0.0:
-                for j in range(k + 1, n):
-                    A[i, j] -= fac * A[k, j]
-                b[i] -= fac * b[k]
-    for k in range(n - 1, -1, -1):
-        acc = b[k]
-        for j in range(k + 1, n):
-            acc -= A[k, j] * b[j]
-        b[k] = acc / A[k, k]
-    return True
-
-
-@njit(cache=True)
-def lu_factor(A, n, prow):
-    """LU with partial pivoting of A[:n,:n] in place (multipliers below the diagonal); pivot rows
-    as floats in A[prow, :n].  False if singular."""
-    for k in range(n):
-        p = k
-        amax = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > amax:
-                amax = abs(A[i, k])
-                p = i
-        if amax == 0.0 or not np.isfinite(amax):
-            return False
-        A[prow, k] = p
-        if p != k:
-            for j in range(n):
-                tmp = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = tmp
-        inv = 1.0 / A[k, k]
-        for i in range(k + 1, n):
-            fac = A[i, k] * inv
-            A[i, k] = fac
-            if fac != 0.0:
-                for j in range(k + 1, n):
-                    A[i, j] -= fac * A[k, j]
-    return True
-
-
-@njit(cache=True)
-def lu_solve(A, n, prow, b):
-    """Solve with the factors of :func:`lu_factor`, b in place."""
-    for k in range(n):
-        p = int(A[prow, k])
-        if p != k:
-            tmp = b[k]
-            b[k] = b[p]
-            b[p] = tmp
-        for i in range(k + 1, n):
-            b[i] -= A[i, k] * b[k]
-    for k in range(n - 1, -1, -1):
-        acc = b[k]
-        for j in range(k + 1, n):
-            acc -= A[k, j] * b[j]
-        b[k] = acc / A[k, k]
 
 
 @njit(cache=True)

@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
+from models.small_linalg import solve_small
+
 # Scalar parameter vector layout (see arm.EremArm / arm._pack).
 S_H, S_LHAT, S_AREA, S_CMESH, S_EA_RUB, S_EI_CONST, S_IM_AM, S_A, S_WX, S_WY, S_WZ = range(11)
 N_SCALARS = 11
@@ -244,7 +246,10 @@ def newton(U, sc, ep, tol, max_iter):
             if lam > 0.0:
                 for r in range(m):
                     A[r, r] += lam * (abs(Hs[r, r]) + 1e-12)
-            dx = np.linalg.solve(A, rhs)
+            dx = rhs.copy()
+            if not solve_small(A, dx, m):          # singular: damp more
+                lam = 1e-3 if lam == 0.0 else lam * 10.0
+                continue
             slope = -np.dot(rhs, dx)
             if slope >= 0.0:
                 lam = 1e-3 if lam == 0.0 else lam * 10.0
