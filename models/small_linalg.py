@@ -11,22 +11,42 @@ from numba import njit
 
 
 @njit(cache=True)
+def _pivot(A, k, n):
+    """Row of the largest |A[i, k]|, i >= k, swapped into row k (all n columns); -1 if it is 0 or not finite."""
+    p = k
+    amax = abs(A[k, k])
+    for i in range(k + 1, n):
+        if abs(A[i, k]) > amax:
+            amax = abs(A[i, k])
+            p = i
+    if amax == 0.0 or not np.isfinite(amax):
+        return -1
+    if p != k:
+        for j in range(n):
+            tmp = A[k, j]
+            A[k, j] = A[p, j]
+            A[p, j] = tmp
+    return p
+
+
+@njit(cache=True)
+def _back_substitute(A, b, n):
+    """b <- U^-1 b with U the upper triangle of A[:n, :n], in place."""
+    for k in range(n - 1, -1, -1):
+        acc = b[k]
+        for j in range(k + 1, n):
+            acc -= A[k, j] * b[j]
+        b[k] = acc / A[k, k]
+
+
+@njit(cache=True)
 def solve_small(A, b, n):
     """Gaussian elimination with partial pivoting on A[:n,:n] x = b[:n], in place; False if singular."""
     for k in range(n):
-        p = k
-        amax = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > amax:
-                amax = abs(A[i, k])
-                p = i
-        if amax == 0.0 or not np.isfinite(amax):
+        p = _pivot(A, k, n)
+        if p < 0:
             return False
         if p != k:
-            for j in range(n):
-                tmp = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = tmp
             tmp = b[k]
             b[k] = b[p]
             b[p] = tmp
@@ -37,11 +57,7 @@ def solve_small(A, b, n):
                 for j in range(k + 1, n):
                     A[i, j] -= fac * A[k, j]
                 b[i] -= fac * b[k]
-    for k in range(n - 1, -1, -1):
-        acc = b[k]
-        for j in range(k + 1, n):
-            acc -= A[k, j] * b[j]
-        b[k] = acc / A[k, k]
+    _back_substitute(A, b, n)
     return True
 
 
@@ -50,20 +66,10 @@ def lu_factor(A, n, prow):
     """LU with partial pivoting of A[:n,:n] in place (multipliers below the diagonal); pivot rows
     as floats in A[prow, :n].  False if singular."""
     for k in range(n):
-        p = k
-        amax = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > amax:
-                amax = abs(A[i, k])
-                p = i
-        if amax == 0.0 or not np.isfinite(amax):
+        p = _pivot(A, k, n)
+        if p < 0:
             return False
         A[prow, k] = p
-        if p != k:
-            for j in range(n):
-                tmp = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = tmp
         inv = 1.0 / A[k, k]
         for i in range(k + 1, n):
             fac = A[i, k] * inv
@@ -85,8 +91,4 @@ def lu_solve(A, n, prow, b):
             b[p] = tmp
         for i in range(k + 1, n):
             b[i] -= A[i, k] * b[k]
-    for k in range(n - 1, -1, -1):
-        acc = b[k]
-        for j in range(k + 1, n):
-            acc -= A[k, j] * b[j]
-        b[k] = acc / A[k, k]
+    _back_substitute(A, b, n)

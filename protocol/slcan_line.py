@@ -76,15 +76,14 @@ class TolerantSlcanBus(slcanBus):
     def _command(self, line: str) -> None:
         """The adapter's answer to one command line from the host."""
         cmd = line[:1]
-        if cmd in ("O", "L"):
-            self.channel_open = True
-        elif cmd == "C":
-            self.channel_open = False
-        elif cmd not in ("S", "s", "\r"):
+        if cmd == "\r":                           # an empty command (python-can sends one): no answer
+            return
+        if cmd in ("O", "L", "C"):
+            self.channel_open = cmd != "C"
+        elif cmd not in ("S", "s"):
             self._raw_write(REFUSED)
             return
-        if cmd != "\r":
-            self._raw_write(OK)
+        self._raw_write(OK)
 
     # -- the line --------------------------------------------------------------------------------------------
     def _raw_write(self, data: bytes) -> None:

@@ -247,11 +247,8 @@ def newton(U, sc, ep, tol, max_iter):
                 for r in range(m):
                     A[r, r] += lam * (abs(Hs[r, r]) + 1e-12)
             dx = rhs.copy()
-            if not solve_small(A, dx, m):          # singular: damp more
-                lam = 1e-3 if lam == 0.0 else lam * 10.0
-                continue
-            slope = -np.dot(rhs, dx)
-            if slope >= 0.0:
+            slope = -np.dot(rhs, dx) if solve_small(A, dx, m) else 0.0
+            if slope >= 0.0:                       # singular, or not a descent direction: damp more
                 lam = 1e-3 if lam == 0.0 else lam * 10.0
                 continue
             alpha = 1.0
