@@ -44,7 +44,8 @@ def test_identifiers_follow_function_class_node_layout():
     # emergencies win arbitration over everything but network management; heartbeats lose to all
     assert max(spec.frame_id(c, "EMCY", 15) for c in spec.classes) < min(
         spec.frame_id(c, "COMMAND", 0) for c in spec.classes)
-    assert db.get_message_by_name("HOST_NMT").frame_id == 0
+    # HOST_NMT off CiA 301 NMT (0x000), still above every device EMCY
+    assert db.get_message_by_name("HOST_NMT").frame_id == 0x001
 
 
 def test_every_signal_has_unit_range_and_fits_its_dlc():
