@@ -232,11 +232,18 @@ class RodProblem:
         self.vu0[:] = 0.0
         self.vu0[2] = 1.0
         self.vu0[3:6] = self.rod.u_star
-        kernels.shoot(x, self.y0, self.tipf, self.tipm, self.follower, self.s, self.par, self.cab, self.pre,
-                      self.geo, self.jumps, opts.tolerance, opts.max_iter if max_iter is None else int(max_iter),
-                      self.fscale, self.mscale, delta, max_step,
-                      jac_given, self.Y, self.VU, self.lengths, self.y, self.kst, self.yt, self.vu, self.vu0, self.Jm,
-                      self.g, self.act, self.qs, self.tsc, self.res, self.rtrial, self.xt, self.J3, self.dx, self.info)
+        try:
+            kernels.shoot(x, self.y0, self.tipf, self.tipm, self.follower, self.s, self.par, self.cab, self.pre,
+                          self.geo, self.jumps, opts.tolerance, opts.max_iter if max_iter is None else int(max_iter),
+                          self.fscale, self.mscale, delta, max_step,
+                          jac_given, self.Y, self.VU, self.lengths, self.y, self.kst, self.yt, self.vu, self.vu0,
+                          self.Jm, self.g, self.act, self.qs, self.tsc, self.res, self.rtrial, self.xt, self.J3,
+                          self.dx, self.info)
+        except ZeroDivisionError:
+            # the compiled kernels keep Python's division semantics: a degenerate state under an absurd load
+            # (e.g. a strain blowing up to a zero stretch) is an integration failure, reported, never raised
+            self.info[1] = math.inf
+            self.info[3] = 3
         return self.info.copy()
 
 
