@@ -94,11 +94,12 @@ def make_bench(src: Path, tmp: Path, *, params: dict[str, dict] | None = None,
 def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: dict | Path | None = None,
                  params: dict[str, dict] | None = None, per_device: dict[str, dict] | None = None, seed: int = 0,
                  timeout_s: float = 60.0, during=None, sim_log: bool = False,
-                 linger_s: float = 0.0) -> ScenarioRun:
+                 linger_s: float = 0.0, force: bool = False) -> ScenarioRun:
     """Start the simulator (faults from ``faults``), run ``sequence`` with ``vsbench run`` on ``link``, wait
     for it (``timeout_s``), stop the simulator, and collect the run directory.  ``during(host, sim)`` is
     called once the host process has started (e.g. to SIGKILL it); its return value goes to ``extra``.
-    ``linger_s``: keep the simulator running this long (s) after the host exits."""
+    ``linger_s``: keep the simulator running this long (s) after the host exits.  The run goes to
+    ``tmp/run``; the host refuses one that already holds a recorded run unless ``force``."""
     tmp.mkdir(parents=True, exist_ok=True)
     bench_path = make_bench(bench, tmp, params=params, per_device=per_device) if (params or per_device) else \
         write_variant(bench, tmp / "bench.toml")
@@ -117,7 +118,8 @@ def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: 
     # on a multicast group or CAN the host starts with the simulator, as a host powered up with its bench
     # (both start-ups, about 3 s each, overlap); a serial adapter is opened by the host, so it comes second
     together = link.interface != "slcan"
-    host_args = ["--no-plots", "--quiet"] + (["--wait-devices", f"{READY_TIMEOUT_S:g}"] if together else [])
+    host_args = ["--no-plots", "--quiet"] + (["--wait-devices", f"{READY_TIMEOUT_S:g}"] if together else []) \
+        + (["--force"] if force else [])
     with SimProcess(bench_path, link, seed=seed, extra=extra_args, wait=not together) as sim:
         host = HostProcess(sequence, link, out, bench=bench_path, extra=host_args)
         started = time.time()

@@ -22,7 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="link between the two processes (default udp_multicast)")
     parser.add_argument("--faults", help="TOML file with a [faults] table for the simulator")
     parser.add_argument("--seed", type=int, default=0, help="simulator seed")
-    parser.add_argument("--out", help="directory for the run and the bench copy (default: a temp dir)")
+    parser.add_argument("--out", help="directory for the run (DIR/run) and the bench copy (default: a temp dir); "
+                                      "refused if DIR/run already holds a recorded run, unless --force")
+    parser.add_argument("--force", action="store_true", help="replace the recorded run in --out")
     parser.add_argument("--timeout", type=float, default=600.0, help="give up on the host after S seconds")
 
 
@@ -54,6 +56,14 @@ def run(args: argparse.Namespace) -> int:
     if not args.timeout > 0:
         return _error(f"--timeout {args.timeout}: must be > 0")
 
+    from host.rundir import RunDirExistsError, check_not_recorded
+
+    if args.out:
+        try:
+            check_not_recorded(Path(args.out) / "run", force=args.force)
+        except RunDirExistsError as exc:
+            return _error(str(exc))
+
     from hil.harness import HarnessError, open_link
     from hil.listener import Listener
     from hil.scenario import run_scenario
@@ -69,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
             ear = Listener(link.interface, link.host_channel, link.port)
         try:
             result = run_scenario(seq, bench, link, out, faults=Path(args.faults) if args.faults else None,
-                                  seed=args.seed, timeout_s=args.timeout)
+                                  seed=args.seed, timeout_s=args.timeout, force=args.force)
         except HarnessError as exc:
             print(f"vsbench hil: {exc}", file=sys.stderr)
             return 1

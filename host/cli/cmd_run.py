@@ -16,7 +16,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequence", nargs="?", help="sequence file (TOML)")
     parser.add_argument("--steps", action="store_true", help="print the reference of every step type and exit")
     parser.add_argument("--bench", help="bench file (default: the sequence's [sequence] bench)")
-    parser.add_argument("--out", help="run directory (default: runs/<sequence>-<timestamp>)")
+    parser.add_argument("--out", help="run directory (default: runs/<sequence>-<timestamp>); refused if it already "
+                                      "holds a recorded run, unless --force")
+    parser.add_argument("--force", action="store_true", help="replace the recorded run in --out")
     parser.add_argument("--interface", choices=("socketcan", "slcan", "udp_multicast", "virtual"),
                         help="drive a real bus (default: the embedded simulator in-process)")
     parser.add_argument("--channel", help="bus channel (can0, /dev/ttyUSB0, an ff11:: group)")
@@ -66,6 +68,13 @@ def run(args: argparse.Namespace) -> int:
         bench.budget().check()
     except Exception as exc:  # BusLoadError
         return _error(f"{bench.source.path}: {exc}")
+    from host.rundir import RunDirExistsError, check_not_recorded, new_run_dir
+
+    out = args.out or new_run_dir("runs", sequence.name)
+    try:
+        check_not_recorded(out, force=args.force)
+    except RunDirExistsError as exc:
+        return _error(str(exc))
     embedded = args.interface is None
     try:
         if embedded:
@@ -78,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
 
     from host.node import HostNode
-    from host.rundir import RunDir, new_run_dir
+    from host.rundir import RunDir
     from host.run import ConsoleOperator, Runner, SimOperator
 
     sim = None
@@ -107,8 +116,7 @@ def run(args: argparse.Namespace) -> int:
         operator = ConsoleOperator()
         mode = f"bus:{cfg.interface}:{cfg.channel}"
 
-    out = args.out or new_run_dir("runs", sequence.name)
-    rundir = RunDir(out)
+    rundir = RunDir(out, overwrite=args.force)
     node = HostNode(bench, host_bus, clock, rundir.frames, tick=tick)
     progress = _Progress(enabled=not args.quiet and sys.stdout.isatty())
     runner = Runner(bench, sequence, node, rundir, operator, progress=progress.update, mode=mode,

@@ -1,4 +1,14 @@
 """Run directory: frames.blf, signals.csv, events.jsonl, summary.json, plots/*.png."""
-from host.rundir.writers import EventLog, RunDir, SignalWriter, new_run_dir
+from host.rundir.writers import (
+    RECORD_FILES,
+    EventLog,
+    RunDir,
+    RunDirExistsError,
+    SignalWriter,
+    check_not_recorded,
+    new_run_dir,
+    recorded_files,
+)
 
-__all__ = ["RunDir", "EventLog", "SignalWriter", "new_run_dir"]
+__all__ = ["RECORD_FILES", "EventLog", "RunDir", "RunDirExistsError", "SignalWriter", "check_not_recorded",
+           "new_run_dir", "recorded_files"]

@@ -18,6 +18,38 @@ from pathlib import Path
 
 from protocol.trafficlog import FrameLog
 
+RECORD_FILES = ("summary.json", "events.jsonl", "signals.csv", "frames.blf")
+"""The files that make a directory a recorded run: any one of them present means data would be lost."""
+
+
+class RunDirExistsError(FileExistsError):
+    """``path`` already holds a recorded run (``files`` of it) and overwriting was not asked for."""
+
+    def __init__(self, path: Path, files: list[str]) -> None:
+        self.path = Path(path)
+        self.files = files
+        super().__init__(f"{self.path} already holds a recorded run ({', '.join(files)}); "
+                         f"choose another --out, or give --force to replace it")
+
+
+def recorded_files(path: str | Path) -> list[str]:
+    """The run files (``RECORD_FILES``) already present in ``path``; empty if it is absent or holds none."""
+    p = Path(path)
+    if not p.is_dir():
+        return []
+    return [name for name in RECORD_FILES if (p / name).exists()]
+
+
+def check_not_recorded(path: str | Path, *, force: bool = False) -> None:
+    """Raise ``RunDirExistsError`` if ``path`` holds a recorded run, unless ``force``.  ``path`` existing as
+    something other than a directory is refused even with ``force`` (it is not a run directory)."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise RunDirExistsError(p, ["it is a file, not a directory"])
+    files = recorded_files(p)
+    if files and not force:
+        raise RunDirExistsError(p, files)
+
 
 def new_run_dir(base: str | Path = "runs", name: str = "run") -> Path:
     """``base/<name>-YYYYmmdd-HHMMSS`` (a numeric suffix if it exists)."""
@@ -86,12 +118,18 @@ class SignalWriter:
 
 
 class RunDir:
-    """Creates ``path`` and ``path/plots`` and opens frames.blf, signals.csv and events.jsonl."""
+    """Creates ``path`` and ``path/plots`` and opens frames.blf, signals.csv and events.jsonl.  Refuses
+    (``RunDirExistsError``, nothing opened) a ``path`` that already holds a recorded run unless
+    ``overwrite``: a recorded run is never replaced by accident."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, overwrite: bool = False) -> None:
         self.path = Path(path)
+        check_not_recorded(self.path, force=overwrite)
         self.path.mkdir(parents=True, exist_ok=True)
         (self.path / "plots").mkdir(exist_ok=True)
+        if overwrite:   # the replaced run's summary and plots must not pass for this run's if it stops early
+            for stale in [self.path / "summary.json", *(self.path / "plots").glob("*.png")]:
+                stale.unlink(missing_ok=True)
         self.frames = FrameLog(self.path / "frames.blf")
         self.signals = SignalWriter(self.path / "signals.csv")
         self.events = EventLog(self.path / "events.jsonl")
