@@ -1,9 +1,12 @@
 """Shared plumbing of the ``vsbench solve`` commands: argument parsing, timing, JSON output.
 
-Every solve command prints one JSON object with at least ``tip`` (m), ``shape`` (m, base first),
-``converged``, ``iterations``, ``residual``, ``solve_ms`` and, with ``--repeat N``,
-``solve_ms_median`` over N further solves of the same problem from the default initial guess.
-Bad arguments raise :class:`UsageError`; ``run_solve_command`` turns that into exit code 2.
+Every solve command prints one JSON object with the same keys for every robot: ``robot``, ``preset``,
+``frame`` (the base frame: origin at the base, z along the undeformed backbone), ``tip`` (m),
+``tip_rotation``, ``shape`` (m, base first), ``converged``, ``iterations``, ``residual``, ``tolerance``,
+``message``, ``solve_ms``, ``internal`` (the robot's own results: rod forces, muscle forces, ...) and
+``units``; with ``--repeat N`` also ``solve_ms_median`` over N further solves of the same problem and
+``repeat``.  ``--list-presets`` prints the robot's presets.  Bad arguments raise :class:`UsageError`;
+``guarded`` turns that into exit code 2.
 """
 from __future__ import annotations
 
@@ -14,6 +17,8 @@ import re
 import sys
 import time
 from typing import Callable, Sequence
+
+from models.errors import InputError
 
 
 class UsageError(Exception):
@@ -60,9 +65,27 @@ def parse_pressures_kpa(text: str, names: Sequence[str], max_kpa: float) -> tupl
     return tuple(p * 1e3 for p in values)
 
 
-def add_common_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--repeat`` and ``--json``; also lets negative comma lists (``-3,0,0``) be option values."""
+class _ListPresets(argparse.Action):
+    """``--list-presets``: print the robot's presets, one per line, and exit 0 (like ``--help``)."""
+
+    def __init__(self, option_strings, dest, robot: str, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+        self.robot = robot
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from models import registry
+
+        for name in registry.preset_names(self.robot):
+            print(name)
+        parser.exit(0)
+
+
+def add_common_arguments(parser: argparse.ArgumentParser, robot: str) -> None:
+    """``--repeat``, ``--json`` and ``--list-presets`` of robot ``robot`` (a :mod:`models.registry` name);
+    also lets negative comma lists (``-3,0,0``) be option values."""
     parser._negative_number_matcher = NEGATIVE_LIST
+    parser.add_argument("--list-presets", action=_ListPresets, robot=robot,
+                        help="print the robot's presets and exit")
     parser.add_argument("--repeat", type=int, default=0, metavar="N",
                         help="also time N further solves from the default guess; reports solve_ms_median")
     parser.add_argument("--json", action="store_true", help="print one JSON object (the default output)")
@@ -74,11 +97,18 @@ def timed(fn: Callable[[], object]) -> tuple[object, float]:
     return out, (time.perf_counter() - t0) * 1e3
 
 
-def solution_record(solution, solve_ms: float, shape_key: str = "shape") -> dict:
-    """The common JSON fields of a :class:`models.solution.Solution`."""
+def solution_record(solution, solve_ms: float, robot: str, preset: str) -> dict:
+    """The common JSON fields of a :class:`models.solution.Solution` of robot ``robot``, in the base frame."""
+    from models import registry
+
+    solution = registry.to_base_frame(robot, solution)
     return {
+        "robot": registry.get(robot).name,
+        "preset": preset,
+        "frame": registry.BASE_FRAME,
         "tip": [float(v) for v in solution.tip_position],
-        shape_key: [[float(v) for v in p] for p in solution.shape],
+        "tip_rotation": [[float(v) for v in row] for row in solution.tip_rotation],
+        "shape": [[float(v) for v in p] for p in solution.shape],
         "converged": bool(solution.converged),
         "iterations": int(solution.iterations),
         "residual": float(solution.residual),
@@ -89,14 +119,20 @@ def solution_record(solution, solve_ms: float, shape_key: str = "shape") -> dict
 
 
 def run_solve_command(args: argparse.Namespace, solve_once: Callable[[], object],
-                      extra: Callable[[object], dict] | None = None, shape_key: str = "shape") -> int:
-    """Solve once (timed), optionally ``--repeat`` more times, print JSON; exit 0, or 1 if not converged."""
+                      extra: Callable[[object], dict] | None = None, *, robot: str, preset: str) -> int:
+    """Solve once (timed), optionally ``--repeat`` more times, print JSON; exit 0, or 1 if not converged.
+
+    ``extra(solution)`` returns the robot's own results, printed under ``internal``; a ``units`` key in
+    it is merged into the record's ``units``."""
     if args.repeat < 0:
         raise UsageError(f"--repeat: must be >= 0, got {args.repeat}")
     solution, ms = timed(solve_once)
-    record = solution_record(solution, ms, shape_key)
-    if extra is not None:
-        record.update(extra(solution))
+    record = solution_record(solution, ms, robot, preset)
+    internal = dict(extra(solution)) if extra is not None else {}
+    units = {"tip": "m", "shape": "m", "tip_rotation": "tip frame in the base frame", "solve_ms": "ms"}
+    units.update(internal.pop("units", {}))
+    record["internal"] = internal
+    record["units"] = units
     if args.repeat:
         times = sorted(timed(solve_once)[1] for _ in range(args.repeat))
         n = len(times)
@@ -108,11 +144,12 @@ def run_solve_command(args: argparse.Namespace, solve_once: Callable[[], object]
 
 
 def guarded(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    """Decorator: a :class:`UsageError` becomes ``vsbench: error: ...`` on stderr and exit code 2."""
+    """Decorator: a :class:`UsageError` (or a model's :class:`InputError`) becomes ``vsbench: error: ...`` on
+    stderr and exit code 2."""
     def wrapper(args: argparse.Namespace) -> int:
         try:
             return run(args)
-        except UsageError as exc:
+        except (UsageError, InputError) as exc:
             print(f"vsbench: error: {exc}", file=sys.stderr)
             return 2
     wrapper.__name__ = run.__name__

@@ -18,7 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pressures", required=True, metavar="PE,PC1,PC2,PC3",
                         help="gauge pressures, kPa: extensor, contractile I, II, III")
     parser.add_argument("--tip-load", default="0,0,0", metavar="FX,FY,FZ", help="tip force, N, base frame")
-    add_common_arguments(parser)
+    add_common_arguments(parser, "pam")
 
 
 @guarded
@@ -40,17 +40,16 @@ def run(args: argparse.Namespace) -> int:
     def extra(sol) -> dict:
         it = sol.internal
         return {
-            "preset": args.preset,
             "muscle_lengths_m": np.asarray(it["muscle_lengths_m"]).round(12).tolist(),
             "muscle_forces_n": np.asarray(it["muscle_forces_n"]).round(9).tolist(),
             "muscle_contractions": np.asarray(it["muscle_contractions"]).round(12).tolist(),
             "net_axial_force_n": round(it["net_axial_force_n"], 9),
             "bending_angle_deg": math.degrees(bending_angle_rad(sol)),
             "coupling": it["coupling"],
-            "units": {"tip": "m", "shape": "m", "muscle order": "extensor, PAM I, PAM II, PAM III",
+            "units": {"muscle order": "extensor, PAM I, PAM II, PAM III",
                       "muscle_forces_n": "magnitudes: extensor push, contractile pull",
                       "residual": "max(rod tip-wrench residual (dimensionless), muscle force mismatch in N x 0.01);"
                                         " tolerance 1e-9 means a mismatch of 1e-7 N"},
         }
 
-    return run_solve_command(args, lambda: solve(robot, inputs), extra=extra)
+    return run_solve_command(args, lambda: solve(robot, inputs), extra=extra, robot="pam", preset=args.preset)

@@ -1,7 +1,7 @@
 """``vsbench solve rod-driven``: statics of the SMA-locked rod-driven robot (paper 000).
 
 Displacements in mm (D11,D12,D13,D21,D22,D23; D_u3 must equal -D_u1 - D_u2, Eq. 6), loads in N,
-current in A.  Prints one JSON object (see host.cli.solve_common) with ``disks`` as the shape key.
+current in A.  Prints one JSON object (see host.cli.solve_common); ``shape`` holds the disk centres, base first.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sma-current", default="0", metavar="A",
                         help="SMA current, A: one value for all modules or one per module")
     parser.add_argument("--gravity", default="on", choices=("on", "off"), help="gravity along -x (default on)")
-    add_common_arguments(parser)
+    add_common_arguments(parser, "rod-driven")
 
 
 @guarded
@@ -51,14 +51,13 @@ def run(args: argparse.Namespace) -> int:
     def extra(sol) -> dict:
         it = sol.internal
         return {
-            "preset": args.preset,
             "rod_forces_n": np.asarray(it["rod_forces_n"]).round(9).tolist(),
             "theta_rad": np.asarray(it["theta_rad"]).round(12).tolist(),
             "phi_rad": np.asarray(it["phi_rad"]).round(12).tolist(),
             "clamp_friction_n": np.asarray(it["clamp_friction_n"]).tolist(),
             "sma_tension_n": np.asarray(it["sma_tension_n"]).tolist(),
             "sma_temperature_c": it["sma_temperature_c"],
-            "units": {"tip": "m", "disks": "m", "rod_forces_n": "N, tension positive", "residual": "N m / m"},
+            "units": {"rod_forces_n": "N, tension positive", "residual": "N m / m"},
         }
 
-    return run_solve_command(args, lambda: solve(robot, inputs), extra=extra, shape_key="disks")
+    return run_solve_command(args, lambda: solve(robot, inputs), extra=extra, robot="rod-driven", preset=args.preset)

@@ -31,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--robot", metavar="FILE.toml", help="a robot description file")
     parser.add_argument("--tensions", required=True, metavar="T1,...,Tn", help="tendon tensions, N (>= 0)")
     parser.add_argument("--tip-force", metavar="FX,FY,FZ", default=None, help="dead tip force, N, base frame")
-    add_common_arguments(parser)
+    add_common_arguments(parser, "tendon")
 
 
 class RobotFileError(UsageError):
@@ -202,13 +202,13 @@ def run(args: argparse.Namespace) -> int:
 
     def extra(sol) -> dict:
         return {
-            "robot": robot.name,
+            "robot_name": robot.name,
             "tendon_model": robot.tendon_model,
             "tensions_N": [float(t) for t in tensions],
             "tip_force_N": [float(f) for f in tip_force],
             "tendon_displacements_m": [float(d) for d in sol.internal["tendon_displacements_m"]],
-            "tip_rotation": [[float(x) for x in row] for row in sol.tip_rotation],
             "jit_load_ms": round(jit_ms, 3),
         }
 
-    return run_solve_command(args, solve_once, extra)
+    return run_solve_command(args, solve_once, extra, robot="tendon",
+                             preset=args.preset if args.preset is not None else args.robot)

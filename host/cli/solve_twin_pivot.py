@@ -1,7 +1,7 @@
 """``vsbench solve twin-pivot``: kinetostatics of the twin-pivot cable robot (paper 003, assumed model).
 
 Tensions in N (one per cable, section 1's cables first), loads in N, payload in kg.  Prints one JSON
-object (see host.cli.solve_common) with ``disks`` (disc centres, base first) as the shape key.
+object (see host.cli.solve_common); ``shape`` holds the disc centres, base first.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gravity", default="on", choices=("on", "off"), help="gravity along +Y_G (default on)")
     parser.add_argument("--friction", default="loading", choices=("none", "loading", "unloading", "adaptive"),
                         help="cable-hole friction direction (default loading: cables drawn in)")
-    add_common_arguments(parser)
+    add_common_arguments(parser, "twin-pivot")
 
 
 @guarded
@@ -51,12 +51,11 @@ def run(args: argparse.Namespace) -> int:
     def extra(sol) -> dict:
         it = sol.internal
         return {
-            "preset": args.preset,
             "beta_rad": np.asarray(it["beta_rad"]).round(12).tolist(),
             "tip_tension_n": np.asarray(it["tip_tension_n"]).round(9).tolist(),
             "cable_displacement_m": np.asarray(it["cable_displacement_m"]).round(12).tolist(),
             "friction": args.friction,
-            "units": {"tip": "m", "disks": "m", "beta_rad": "rad", "residual": "N m"},
+            "units": {"beta_rad": "rad", "residual": "N m"},
         }
 
-    return run_solve_command(args, lambda: solve(robot, inputs), extra=extra, shape_key="disks")
+    return run_solve_command(args, lambda: solve(robot, inputs), extra=extra, robot="twin-pivot", preset=args.preset)

@@ -13,6 +13,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from models.errors import InputError
+
 from .properties import _vec3
 
 
@@ -26,7 +28,7 @@ class PointLoad:
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.s):
-            raise ValueError(f"PointLoad.s must be finite, got {self.s!r}")
+            raise InputError(f"PointLoad.s must be finite, got {self.s!r}")
         object.__setattr__(self, "force", _vec3(self.force, "PointLoad.force"))
         object.__setattr__(self, "moment", _vec3(self.moment, "PointLoad.moment"))
 
@@ -92,11 +94,11 @@ class Cable:
         for name in ("offset", "angle", "tension", "twist_rate", "s_start"):
             v = getattr(self, name)
             if not math.isfinite(v):
-                raise ValueError(f"Cable.{name} must be finite, got {v!r}")
+                raise InputError(f"Cable.{name} must be finite, got {v!r}")
         if self.offset < 0.0:
-            raise ValueError(f"Cable.offset must be >= 0, got {self.offset!r}")
+            raise InputError(f"Cable.offset must be >= 0, got {self.offset!r}")
         if self.s_end is not None and not (math.isfinite(self.s_end) and self.s_end > self.s_start):
-            raise ValueError(f"Cable.s_end must be finite and > s_start, got {self.s_end!r}")
+            raise InputError(f"Cable.s_end must be finite and > s_start, got {self.s_end!r}")
 
     def with_tension(self, tension: float) -> "Cable":
         return replace(self, tension=float(tension))
@@ -122,7 +124,7 @@ class SectionPreload:
         fo = np.asarray(self.force, dtype=float).reshape(len(s), 3)
         mo = np.asarray(self.moment, dtype=float).reshape(len(s), 3)
         if len(s) < 1 or np.any(np.diff(s) <= 0) or not (np.all(np.isfinite(fo)) and np.all(np.isfinite(mo))):
-            raise ValueError("SectionPreload: s must be increasing and all values finite")
+            raise InputError("SectionPreload: s must be increasing and all values finite")
         object.__setattr__(self, "s", s)
         object.__setattr__(self, "force", fo)
         object.__setattr__(self, "moment", mo)

@@ -6,11 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.errors import InputError
+
 
 def _vec3(value, name: str) -> tuple[float, float, float]:
     arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected 3 finite numbers, got {value!r}")
+        raise InputError(f"{name}: expected 3 finite numbers, got {value!r}")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
@@ -43,15 +45,15 @@ class RodProperties:
         for name in ("length", "EA", "GA_x", "GA_y", "EI_x", "EI_y", "GJ"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"RodProperties.{name} must be finite and > 0, got {v!r}")
+                raise InputError(f"RodProperties.{name} must be finite and > 0, got {v!r}")
         if not (math.isfinite(self.mass_per_length) and self.mass_per_length >= 0.0):
-            raise ValueError(f"RodProperties.mass_per_length must be >= 0, got {self.mass_per_length!r}")
+            raise InputError(f"RodProperties.mass_per_length must be >= 0, got {self.mass_per_length!r}")
         object.__setattr__(self, "gravity", _vec3(self.gravity, "gravity"))
         object.__setattr__(self, "base_position", _vec3(self.base_position, "base_position"))
         object.__setattr__(self, "u_star", _vec3(self.u_star, "u_star"))
         R = np.asarray(self.base_rotation, dtype=float)
         if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
-            raise ValueError("base_rotation must be a proper 3x3 rotation matrix")
+            raise InputError("base_rotation must be a proper 3x3 rotation matrix")
         object.__setattr__(self, "base_rotation", tuple(tuple(float(x) for x in row) for row in R))
 
     @classmethod
@@ -64,7 +66,7 @@ class RodProperties:
         Timoshenko's value for a circle).  Extra keyword arguments go to the constructor.
         """
         if not (diameter > 0.0):
-            raise ValueError(f"diameter must be > 0, got {diameter!r}")
+            raise InputError(f"diameter must be > 0, got {diameter!r}")
         area = math.pi * diameter ** 2 / 4.0
         second_moment = math.pi * diameter ** 4 / 64.0
         polar = 2.0 * second_moment

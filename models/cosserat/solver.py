@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.errors import InputError
 from models.solution import Solution
 
 from . import kernels
@@ -40,9 +41,9 @@ class RodSolverOptions:
 
     def __post_init__(self) -> None:
         if self.model not in ("cosserat", "kirchhoff"):
-            raise ValueError(f"RodSolverOptions.model must be 'cosserat' or 'kirchhoff', got {self.model!r}")
+            raise InputError(f"RodSolverOptions.model must be 'cosserat' or 'kirchhoff', got {self.model!r}")
         if int(self.n_steps) < 1:
-            raise ValueError("RodSolverOptions.n_steps must be >= 1")
+            raise InputError("RodSolverOptions.n_steps must be >= 1")
 
 
 def _grid(length: float, n_steps: int, breakpoints) -> np.ndarray:
@@ -73,10 +74,10 @@ class RodProblem:
             if not isinstance(c, Cable):
                 raise TypeError(f"cables must hold Cable, got {type(c).__name__}")
             if c.s_start < 0.0 or c.s_start >= L or (c.s_end is not None and c.s_end > L * (1 + 1e-12)):
-                raise ValueError(f"cable runs outside [0, {L}] m: s_start={c.s_start}, s_end={c.s_end}")
+                raise InputError(f"cable runs outside [0, {L}] m: s_start={c.s_start}, s_end={c.s_end}")
         for p in loads.point_loads:
             if not (0.0 <= p.s <= L):
-                raise ValueError(f"point load at s = {p.s} m is outside the rod [0, {L}] m")
+                raise InputError(f"point load at s = {p.s} m is outside the rod [0, {L}] m")
         breaks = [p.s for p in loads.point_loads]
         for c in self.cables:
             breaks.append(c.s_start)
@@ -174,7 +175,7 @@ class RodProblem:
         self.tipm = tipm
         self.follower = bool(loads.tip_moment_follower)
         if self.follower and np.any(tip_extra_m):
-            raise ValueError("a point moment at the tip cannot be combined with a follower tip moment")
+            raise InputError("a point moment at the tip cannot be combined with a follower tip moment")
         if not self.follower:
             self.tipm = tipm + tip_extra_m
         self.y0[0:3] = rod.p0
@@ -280,7 +281,7 @@ def _as_guess(guess) -> tuple[np.ndarray | None, np.ndarray | None]:
             return None, None
     arr = np.asarray(guess, dtype=float).reshape(-1)
     if not np.all(np.isfinite(arr)):
-        raise ValueError("guess must be finite")
+        raise InputError("guess must be finite")
     if arr.shape == (3,):
         return arr.copy(), None
     if arr.shape == (6,):
@@ -288,7 +289,7 @@ def _as_guess(guess) -> tuple[np.ndarray | None, np.ndarray | None]:
     if arr.shape == (15,):
         jac = arr[6:15].reshape(3, 3).copy()
         return arr[3:6].copy(), (jac if np.any(jac) else None)
-    raise ValueError("guess must be a Solution, M(0) (3,), [N(0), M(0)] (6,) or a Solution.state (15,)")
+    raise InputError("guess must be a Solution, M(0) (3,), [N(0), M(0)] (6,) or a Solution.state (15,)")
 
 
 def solve_rod(rod: RodProperties, loads: RodLoads | None = None, cables=(), *,

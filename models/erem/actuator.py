@@ -23,6 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from models.errors import InputError
+
 
 @dataclass(frozen=True)
 class EremSection:
@@ -81,7 +83,7 @@ class EremSection:
     def mesh_force_n(self, pressure_pa: float, length_m: float) -> float:
         """F_mesh = P (l_y^2 - 3 l^2)/(4 pi n^2), N; needs ``fibre_length_m``."""
         if self.fibre_length_m is None:
-            raise ValueError("EremSection.fibre_length_m (l_y) is not set; the paper does not give it")
+            raise InputError("EremSection.fibre_length_m (l_y) is not set; the paper does not give it")
         return pressure_pa * (self.fibre_length_m ** 2 - 3 * length_m ** 2) / (4 * math.pi * self.fibre_turns ** 2)
 
     def axial_stiffness_n(self, pressure_pa: float, length_m: float, locked: bool = False) -> float:

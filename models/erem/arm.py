@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.erem.actuator import EremSection
 from models.erem import kernel as K
+from models.erem.actuator import EremSection
+from models.errors import InputError
 from models.solution import Solution
 
 PA_MAX_DEFAULT = 0.35e6  # Table 1
@@ -46,11 +47,11 @@ class EremArm:
 
     def __post_init__(self) -> None:
         if self.n_segments < 1:
-            raise ValueError(f"EremArm.n_segments must be >= 1, got {self.n_segments}")
+            raise InputError(f"EremArm.n_segments must be >= 1, got {self.n_segments}")
         if not self.pitch_radius_m > 0:
-            raise ValueError(f"EremArm.pitch_radius_m must be > 0, got {self.pitch_radius_m}")
+            raise InputError(f"EremArm.pitch_radius_m must be > 0, got {self.pitch_radius_m}")
         if len(self.angles_rad) != 3:
-            raise ValueError("EremArm.angles_rad needs 3 angles")
+            raise InputError("EremArm.angles_rad needs 3 angles")
 
     @property
     def length_m(self) -> float:
@@ -70,21 +71,21 @@ class EremInputs:
     def __post_init__(self) -> None:
         for name, n in (("pressures_pa", 3), ("locked", 3), ("tip_force_n", 3)):
             if len(getattr(self, name)) != n:
-                raise ValueError(f"EremInputs.{name} needs {n} values, got {len(getattr(self, name))}")
+                raise InputError(f"EremInputs.{name} needs {n} values, got {len(getattr(self, name))}")
         if self.lock_lengths_m is not None:
             if len(self.lock_lengths_m) != 3:
-                raise ValueError("EremInputs.lock_lengths_m needs 3 values")
+                raise InputError("EremInputs.lock_lengths_m needs 3 values")
             if any(not (math.isfinite(x) and x > 0) for x in self.lock_lengths_m):
-                raise ValueError(f"EremInputs.lock_lengths_m must be finite and > 0 m, got {self.lock_lengths_m}")
+                raise InputError(f"EremInputs.lock_lengths_m must be finite and > 0 m, got {self.lock_lengths_m}")
         if any(not math.isfinite(p) for p in self.pressures_pa):
-            raise ValueError(f"EremInputs.pressures_pa must be finite, got {self.pressures_pa}")
+            raise InputError(f"EremInputs.pressures_pa must be finite, got {self.pressures_pa}")
 
 
 def validate_inputs(robot: EremArm, inputs: EremInputs) -> None:
     """Refuse pressures outside [0, P_max] (Table 1: 0.35 MPa)."""
     for i, p in enumerate(inputs.pressures_pa):
         if p < 0 or p > robot.max_pressure_pa:
-            raise ValueError(f"pressure of eREM {i + 1} is {p / 1e3:.1f} kPa; allowed 0..{robot.max_pressure_pa / 1e3:.0f} kPa")
+            raise InputError(f"pressure of eREM {i + 1} is {p / 1e3:.1f} kPa; allowed 0..{robot.max_pressure_pa / 1e3:.0f} kPa")
 
 
 def _pack(robot: EremArm, inputs: EremInputs, lock_strains) -> tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from models.erem.arm import EremArm, EremInputs, solve
+from models.errors import InputError
 
 CASE_A_PRESSURES_PA = (200e3, 50e3, 50e3)
 CASE_A_TARGET = (0.202, 0.069, 3.477)          # eps_1, eps_2 (= eps_3), omega_0 (rad/m), paper 001 text
@@ -90,7 +91,7 @@ def table4_displacements_mm(robot: EremArm, reading: str = "fixed-x") -> dict[in
     - ``tangent``: the small-load (linear) compliance at the unloaded shape, times 2.5 N.
     """
     if reading not in READINGS:
-        raise ValueError(f"reading must be one of {READINGS}, got {reading!r}")
+        raise InputError(f"reading must be one of {READINGS}, got {reading!r}")
     out = {}
     for case, pressures in TABLE4_PRESSURES_PA.items():
         row = []

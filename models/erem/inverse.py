@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.erem.arm import EremArm, EremInputs, solve
+from models.errors import InputError
 from models.solution import Solution
 
 
@@ -47,7 +48,7 @@ def inverse(robot: EremArm, target_tip_m, tip_force_n=(0.0, 0.0, 0.0), locked: b
     target = np.asarray(target_tip_m, float)
     mode = "length" if locked else "pressure"
     if locked and pressures_pa is None:
-        raise ValueError("inverse(locked=True) needs pressures_pa (the held pressures)")
+        raise InputError("inverse(locked=True) needs pressures_pa (the held pressures)")
     lh = robot.section.rest_length_m
     if guess_inputs is not None:
         x = np.asarray(guess_inputs, float).copy()

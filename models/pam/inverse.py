@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.errors import InputError
 from models.pam.manipulator import PamInputs, PamManipulator, solve, tip_stiffness_n_per_m
 from models.solution import Solution
 
@@ -93,7 +94,7 @@ def inverse_for_stiffness(robot: PamManipulator, target_tip_m, stiffness_n_per_m
     stiffness is outside what that range gives at this tip.
     """
     if axis not in ("x", "z"):
-        raise ValueError(f"axis must be 'x' or 'z', got {axis!r}")
+        raise InputError(f"axis must be 'x' or 'z', got {axis!r}")
     idx = 0 if axis == "x" else 1
 
     def at(pe, guess):

@@ -22,11 +22,12 @@ Frames: base at the origin, the unloaded axis along +z pointing *down* (the mani
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from models.cosserat import Cable, RodLoads, RodProperties, RodSolverOptions, solve_rod
+from models.errors import InputError
 from models.pam.muscle import PamMuscle
 from models.solution import Solution
 
@@ -60,9 +61,9 @@ class PamManipulator:
 
     def __post_init__(self) -> None:
         if self.coupling not in COUPLINGS:
-            raise ValueError(f"PamManipulator.coupling must be one of {COUPLINGS}, got {self.coupling!r}")
+            raise InputError(f"PamManipulator.coupling must be one of {COUPLINGS}, got {self.coupling!r}")
         if self.extensor.extensor is False or self.contractile.extensor is True:
-            raise ValueError("PamManipulator: extensor needs theta0 > 54.74 deg and contractile < 54.74 deg")
+            raise InputError("PamManipulator: extensor needs theta0 > 54.74 deg and contractile < 54.74 deg")
 
     def rod(self, extensor_pressure_pa: float = 0.0) -> RodProperties:
         """The backbone at extensor pressure ``extensor_pressure_pa`` (matters only with a gain)."""
@@ -86,18 +87,18 @@ class PamInputs:
 
     def __post_init__(self) -> None:
         if len(self.pressures_pa) != 4:
-            raise ValueError(f"PamInputs.pressures_pa needs 4 values (pe, pc1, pc2, pc3), got {len(self.pressures_pa)}")
+            raise InputError(f"PamInputs.pressures_pa needs 4 values (pe, pc1, pc2, pc3), got {len(self.pressures_pa)}")
         if len(self.tip_force_n) != 3:
-            raise ValueError("PamInputs.tip_force_n needs 3 values")
+            raise InputError("PamInputs.tip_force_n needs 3 values")
         if any(not math.isfinite(p) for p in (*self.pressures_pa, *self.tip_force_n)):
-            raise ValueError("PamInputs: pressures and tip force must be finite")
+            raise InputError("PamInputs: pressures and tip force must be finite")
 
 
 def validate_inputs(robot: PamManipulator, inputs: PamInputs) -> None:
     names = ("extensor", "contractile I", "contractile II", "contractile III")
     for name, p in zip(names, inputs.pressures_pa):
         if p < 0 or p > robot.max_pressure_pa:
-            raise ValueError(f"{name} pressure is {p / 1e3:.1f} kPa; allowed 0..{robot.max_pressure_pa / 1e3:.0f} kPa")
+            raise InputError(f"{name} pressure is {p / 1e3:.1f} kPa; allowed 0..{robot.max_pressure_pa / 1e3:.0f} kPa")
 
 
 def _cables(robot: PamManipulator, forces) -> list[Cable]:
@@ -171,7 +172,7 @@ def _split_state(guess):
         return None, None, None
     state = np.asarray(state, dtype=float).reshape(-1)
     if state.size != 4 + 15 + 16 or not np.all(np.isfinite(state)):
-        raise ValueError("guess must be a PAM manipulator Solution or its state (35 values)")
+        raise InputError("guess must be a PAM manipulator Solution or its state (35 values)")
     sens = state[19:35].reshape(4, 4)
     return state[:4].copy(), state[4:19].copy(), (sens if np.any(sens) else None)
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from models.errors import InputError
 from models.pam.bladder import bladder_force_n
 from models.pam.braid import NEUTRAL_BRAID_ANGLE_RAD, chou_hannaford_thick_force_n, ideal_force_n, tondu_lopez_force_n
 from models.pam.correction import FittedCorrection, activation_pressure_pa, correction_force_n
@@ -55,12 +56,12 @@ class PamMuscle:
 
     def __post_init__(self) -> None:
         if self.model not in FORCE_MODELS:
-            raise ValueError(f"PamMuscle.model: {self.model!r} is not one of {sorted(FORCE_MODELS)}")
+            raise InputError(f"PamMuscle.model: {self.model!r} is not one of {sorted(FORCE_MODELS)}")
         for name in ("rest_length_m", "rest_diameter_m", "braid_angle_rad"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"PamMuscle.{name} must be > 0, got {getattr(self, name)}")
+                raise InputError(f"PamMuscle.{name} must be > 0, got {getattr(self, name)}")
         if self.bladder_thickness_m < 0 or self.bladder_thickness_m >= 0.5 * self.rest_diameter_m:
-            raise ValueError("PamMuscle.bladder_thickness_m must be in [0, D0/2)")
+            raise InputError("PamMuscle.bladder_thickness_m must be in [0, D0/2)")
 
     @property
     def extensor(self) -> bool:

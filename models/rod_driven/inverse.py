@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 
+from models.errors import InputError
 from models.solution import Solution
 
 from .model import assemble
@@ -38,7 +39,7 @@ def inverse(robot: RodDrivenRobot, target_tip, base: RodDrivenInputs | None = No
     base = base or RodDrivenInputs()
     target = np.asarray(target_tip, dtype=float).reshape(-1)
     if target.size != 3 or not np.all(np.isfinite(target)):
-        raise ValueError("target_tip: expected 3 finite values (m)")
+        raise InputError("target_tip: expected 3 finite values (m)")
     M = robot.modules
     d = np.zeros(2 * M) if guess is None else np.asarray(guess, dtype=float).reshape(M, 3)[:, :2].reshape(-1).copy()
 

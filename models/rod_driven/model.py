@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.errors import InputError
+
 from . import geometry
 from .params import RodDrivenRobot
 
@@ -62,7 +64,7 @@ def _gravity_forces(robot: RodDrivenRobot) -> np.ndarray:
 def assemble(robot: RodDrivenRobot) -> AssembledRobot:
     """Constant arrays of ``robot`` (cached; the robot is a frozen, hashable dataclass)."""
     if robot.modules < 1 or robot.disks_per_module < 1:
-        raise ValueError("modules and disks_per_module must be >= 1")
+        raise InputError("modules and disks_per_module must be >= 1")
     A_full = geometry.actuation_matrix(robot)
     A = A_full[geometry.independent_rows(robot)]
     w = geometry.rod_angles(robot)

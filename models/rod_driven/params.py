@@ -61,6 +61,11 @@ class RodDrivenRobot:
                                                    "anchor on another rod; the paper says its effect is small")
     sma_thermal: SmaThermalParams = _p(SmaThermalParams(), "paper 000 Table 2 / Eq. (19) via models.sma_thermal; "
                                                            "h may be calibrated (see presets)")
+    # --- input ranges ---
+    rod_travel_m: float = _p(0.05, "assumed, because the paper gives no slider travel: +/- 50 mm, the bench's "
+                                   "slider range (the paper's D values stay within +/- 30 mm)")
+    sma_max_current_a: float = _p(3.0, "assumed, because the paper gives no driver rating: 3 A, above the "
+                                       "paper's 2 A maximum; a 0.5 mm NiTi wire overheats past it")
     # --- numerics ---
     friction_smoothing_m: float = _p(2.0e-5, "assumed: width of the regularised |D| (numerical, not physical)")
     tolerance: float = _p(1e-9, "numerical: max generalized-force residual (N m) and constraint residual (m)")

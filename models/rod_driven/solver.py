@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.errors import InputError
 from models.solution import Solution
 
 from . import kernels, sma_lock
@@ -49,10 +50,6 @@ class RodDrivenInputs:
     lock_reference: object = "unloaded"
 
 
-class InputError(ValueError):
-    """Inputs inconsistent with the robot (wrong count, Eq. (6) violated, not finite)."""
-
-
 def _per_module(value, M: int, name: str) -> np.ndarray:
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.size == 1:
@@ -72,6 +69,10 @@ def check_displacements(robot: RodDrivenRobot, displacements_m) -> np.ndarray:
         raise InputError(f"displacements: expected {3 * M} values (3 rods x {M} modules), got {d.size}")
     if not np.all(np.isfinite(d)):
         raise InputError("displacements: values must be finite")
+    if np.max(np.abs(d)) > robot.rod_travel_m:
+        k = int(np.argmax(np.abs(d)))
+        raise InputError(f"displacements: D{k // 3 + 1}{k % 3 + 1} = {d[k] * 1e3:.4g} mm is beyond the rods' travel "
+                         f"(+/- {robot.rod_travel_m * 1e3:.4g} mm)")
     d = d.reshape(M, 3)
     red = assemble(robot).redundancy
     for u in range(M):
@@ -117,6 +118,9 @@ def lock_levels(robot: RodDrivenRobot, inputs: RodDrivenInputs) -> tuple[np.ndar
     cur = _per_module(inputs.sma_current_a, M, "sma_current_a")
     if np.any(cur < 0):
         raise InputError("sma_current_a: must be >= 0")
+    if np.any(cur > robot.sma_max_current_a):
+        raise InputError(f"sma_current_a: {float(np.max(cur)):g} A is above the SMA drivers' rating "
+                         f"({robot.sma_max_current_a:g} A)")
     tension = np.array([sma_lock.spring_tension_n(robot, c) for c in cur])
     f = np.array([sma_lock.clamp_friction_n(robot, c) for c in cur])
     return f, tension

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from models.cosserat import Cable, PointLoad, RodLoads, RodProperties, RodSolverOptions, solve_rod
+from models.errors import InputError
 from models.solution import Solution
 
 TENDON_MODELS = ("tip-moment", "distributed")
@@ -62,18 +63,18 @@ class TendonRobot:
     def __post_init__(self) -> None:
         object.__setattr__(self, "tendons", tuple(self.tendons))
         if not self.tendons:
-            raise ValueError("a tendon robot needs at least one tendon")
+            raise InputError("a tendon robot needs at least one tendon")
         if self.tendon_model not in TENDON_MODELS:
-            raise ValueError(f"tendon_model must be one of {TENDON_MODELS}, got {self.tendon_model!r}")
+            raise InputError(f"tendon_model must be one of {TENDON_MODELS}, got {self.tendon_model!r}")
         if self.tip_moment_frame not in ("global", "follower"):
-            raise ValueError(f"tip_moment_frame must be 'global' or 'follower', got {self.tip_moment_frame!r}")
+            raise InputError(f"tip_moment_frame must be 'global' or 'follower', got {self.tip_moment_frame!r}")
         object.__setattr__(self, "point_masses", tuple((float(s), float(m)) for s, m in self.point_masses))
         for s, m in self.point_masses:
             if not (0.0 <= s <= self.rod.length and m >= 0.0):
-                raise ValueError(f"point mass {m} kg at s = {s} m: needs 0 <= s <= length and mass >= 0")
+                raise InputError(f"point mass {m} kg at s = {s} m: needs 0 <= s <= length and mass >= 0")
         for t in self.tendons:
             if t.s_end is not None and not (0.0 < t.s_end <= self.rod.length):
-                raise ValueError(f"tendon {t.name or t}: s_end {t.s_end} outside (0, {self.rod.length}] m")
+                raise InputError(f"tendon {t.name or t}: s_end {t.s_end} outside (0, {self.rod.length}] m")
 
     def with_(self, **changes) -> "TendonRobot":
         return replace(self, **changes)
@@ -86,11 +87,11 @@ class TendonRobot:
 def _check_tensions(robot: TendonRobot, tensions) -> np.ndarray:
     t = np.asarray(tensions, dtype=float).reshape(-1)
     if t.shape != (len(robot.tendons),):
-        raise ValueError(f"expected {len(robot.tendons)} tensions, got {t.size}")
+        raise InputError(f"expected {len(robot.tendons)} tensions, got {t.size}")
     if not np.all(np.isfinite(t)):
-        raise ValueError("tensions must be finite")
+        raise InputError("tensions must be finite")
     if np.any(t < 0.0):
-        raise ValueError(f"tendons only pull: tensions must be >= 0 N, got {t.tolist()}")
+        raise InputError(f"tendons only pull: tensions must be >= 0 N, got {t.tolist()}")
     return t
 
 
@@ -102,7 +103,7 @@ def tip_moment(robot: TendonRobot, tensions) -> tuple[np.ndarray, bool]:
     for T, route in zip(t, robot.tendons):
         s_end = L if route.s_end is None else route.s_end
         if s_end < L:
-            raise ValueError("the tip-moment model needs every tendon terminated at the tip")
+            raise InputError("the tip-moment model needs every tendon terminated at the tip")
         r = route.offset_vector(L)
         m_local += T * np.cross(r, [0.0, 0.0, -1.0])
     if robot.tip_moment_frame == "follower":
@@ -161,3 +162,19 @@ def arc_curvature(robot: TendonRobot, tension: float, index: int = 0) -> float:
     route = robot.tendons[index]
     EI = robot.rod.EI_x if abs(math.sin(route.angle)) > abs(math.cos(route.angle)) else robot.rod.EI_y
     return tension * route.offset / EI
+
+
+@dataclass(frozen=True)
+class TendonInputs:
+    """Inputs of one tendon-robot solve: tendon tensions (N, >= 0, one per tendon) and a dead tip force
+    (N, base frame)."""
+
+    tensions_n: tuple[float, ...]
+    tip_force_n: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def solve(robot: TendonRobot, inputs: TendonInputs, guess=None) -> Solution:
+    """The uniform ``solve(robot, inputs, guess=None)`` of the tendon robot (see :func:`solve_tendon`)."""
+    if len(inputs.tip_force_n) != 3 or not all(math.isfinite(float(f)) for f in inputs.tip_force_n):
+        raise InputError(f"tip_force_n: expected 3 finite values (N), got {inputs.tip_force_n!r}")
+    return solve_tendon(robot, inputs.tensions_n, inputs.tip_force_n, guess=guess)

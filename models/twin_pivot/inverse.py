@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from models.errors import InputError
 from models.solution import Solution
 
 from .params import TwinPivotRobot
@@ -27,7 +28,7 @@ def inverse(robot: TwinPivotRobot, target_tip, base: TwinPivotInputs | None = No
     base = base or TwinPivotInputs()
     target = np.asarray(target_tip, dtype=float).reshape(-1)
     if target.size != 3 or not np.all(np.isfinite(target)):
-        raise ValueError("target_tip: expected 3 finite values (m)")
+        raise InputError("target_tip: expected 3 finite values (m)")
     t = np.full(robot.cables, 1.0) if guess is None else np.clip(np.asarray(guess, float).reshape(-1), 0, max_tension_n)
 
     def forward(tv, warm):

@@ -17,16 +17,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.errors import InputError
 from models.solution import Solution
 
 from . import kernels
 from .params import TwinPivotRobot
 
 FRICTION_MODES = ("none", "loading", "unloading", "adaptive")
-
-
-class InputError(ValueError):
-    """Inputs inconsistent with the robot."""
 
 
 @dataclass(frozen=True)
@@ -72,7 +69,7 @@ def assemble(robot: TwinPivotRobot) -> Assembled:
     """Constant arrays of a robot (cached)."""
     n = robot.joints
     if n < 1 or robot.cables_per_section < 1:
-        raise ValueError("need at least one joint and one cable per section")
+        raise InputError("need at least one joint and one cable per section")
     tw = robot.joint_twist_rad
     axis = np.array([[math.cos(tw[j % len(tw)]), math.sin(tw[j % len(tw)]), 0.0] for j in range(n)])
     L = np.full(n, robot.rod_length_m)
@@ -93,7 +90,7 @@ def assemble(robot: TwinPivotRobot) -> Assembled:
     if robot.friction_discs == "even":
         fric[1::2] = 0.0
     elif robot.friction_discs != "all":
-        raise ValueError(f"friction_discs: {robot.friction_discs!r} is not 'all' or 'even'")
+        raise InputError(f"friction_discs: {robot.friction_discs!r} is not 'all' or 'even'")
     fric[0] = 0.0
     nc = len(holes)
     work = {"res": np.zeros(n), "J": np.zeros((n, n)), "P": np.zeros((n + 1, 3)), "R": np.zeros((n + 1, 3, 3)),

@@ -19,17 +19,20 @@ def test_case_a_fields_and_values(capsys):
     code, out, _ = run_cli(capsys, "--preset", "sun-erem", "--pressures", "200,50,50", "--repeat", "3", "--json")
     assert code == 0
     d = json.loads(out)
-    for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms", "solve_ms_median",
-                "erem_lengths_m", "strains", "curvatures_rad_m"):
+    for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms", "solve_ms_median"):
         assert key in d
-    assert d["converged"] is True and d["repeat"] == 3 and d["locked"] is False
+    for key in ("erem_lengths_m", "strains", "curvatures_rad_m"):
+        assert key in d["internal"]
+    assert d["converged"] is True and d["repeat"] == 3 and d["internal"]["locked"] is False
     assert np.allclose(d["shape"][0], 0.0) and np.allclose(d["shape"][-1], d["tip"])
-    assert np.allclose(np.array(d["tip"][:2]) * 1e3, [-74.35, 205.15], atol=2.0)
-    assert np.allclose(d["strains"][0][1:], [0.202, 0.069, 0.069], rtol=0.02)
+    # base frame: z along the undeformed backbone; the paper's exact-arc tip (-74.35, 205.15) mm
+    assert np.allclose(np.array(d["tip"]) * 1e3, [-74.35, 0.0, 205.15], atol=2.0)
+    assert np.allclose(d["internal"]["strains"][0][1:], [0.202, 0.069, 0.069], rtol=0.02)
     from models.erem.arm import EremInputs, solve
     from models.erem.presets import sun_erem
-    ref = solve(sun_erem(), EremInputs((200e3, 50e3, 50e3)))
-    assert np.allclose(d["tip"], ref.tip_position, atol=1e-12)
+    ref = solve(sun_erem(), EremInputs((200e3, 50e3, 50e3)))  # the model's own frame: y along the arm
+    px, py, pz = ref.tip_position
+    assert np.allclose(d["tip"], [px, -pz, py], atol=1e-12)
 
 
 def test_locked_mode_deflects_less_under_the_same_load(capsys):
@@ -37,7 +40,7 @@ def test_locked_mode_deflects_less_under_the_same_load(capsys):
     code, out_l, _ = run_cli(capsys, "--pressures", "50,50,50", "--tip-load", "2.5,0,0", "--locked", "--json")
     assert code == 0
     u, l = json.loads(out_u), json.loads(out_l)
-    assert l["locked"] is True and len(l["lock_lengths_m"]) == 3
+    assert l["internal"]["locked"] is True and len(l["internal"]["lock_lengths_m"]) == 3
     assert 0 < l["tip"][0] < u["tip"][0]
 
 

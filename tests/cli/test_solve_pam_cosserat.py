@@ -20,9 +20,10 @@ def test_fig16_state_a_fields_and_values(capsys):
                            "--json")
     assert code == 0
     d = json.loads(out)
-    for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms", "solve_ms_median",
-                "muscle_lengths_m", "muscle_forces_n", "muscle_contractions", "net_axial_force_n"):
+    for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms", "solve_ms_median"):
         assert key in d
+    for key in ("muscle_lengths_m", "muscle_forces_n", "muscle_contractions", "net_axial_force_n"):
+        assert key in d["internal"]
     assert d["converged"] is True and d["repeat"] == 2
     assert np.allclose(d["shape"][0], 0.0) and np.allclose(d["shape"][-1], d["tip"])
     assert np.hypot(d["tip"][0] * 1e3 - 374.2, d["tip"][2] * 1e3 - 427.5) < 30.0  # Fig. 16, 5 % of 600 mm
@@ -37,7 +38,7 @@ def test_tip_load_straightens_the_bent_arm(capsys):
     code, loaded, _ = run_cli(capsys, "--pressures", "10,70,15,15", "--tip-load", "0,0,9.81", "--json")
     assert code == 0
     assert json.loads(loaded)["tip"][0] < json.loads(free)["tip"][0]
-    assert json.loads(loaded)["bending_angle_deg"] < json.loads(free)["bending_angle_deg"]
+    assert json.loads(loaded)["internal"]["bending_angle_deg"] < json.loads(free)["internal"]["bending_angle_deg"]
 
 
 @pytest.mark.parametrize("argv,message", [

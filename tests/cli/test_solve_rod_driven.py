@@ -19,12 +19,13 @@ def test_zero_gravity_conf_1_1_prints_the_closed_form_tip(capsys):
     code, out, _ = _run(capsys, "--preset", "yang-sma", "--displacements", "4,-2,-2,2,-4,2", "--gravity", "off", "--json")
     assert code == 0
     rec = json.loads(out)
-    for key in ("tip", "disks", "converged", "iterations", "residual", "solve_ms", "rod_forces_n"):
+    for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms"):
         assert key in rec
+    assert "rod_forces_n" in rec["internal"]
     np.testing.assert_allclose(rec["tip"], [-0.17427, 0.0, 0.85925], atol=5e-5)
-    assert len(rec["disks"]) == 23 and rec["disks"][0] == [0.0, 0.0, 0.0]
+    assert len(rec["shape"]) == 23 and rec["shape"][0] == [0.0, 0.0, 0.0]
     assert rec["converged"] is True and rec["residual"] <= rec["tolerance"]
-    assert np.asarray(rec["rod_forces_n"]).shape == (2, 3)
+    assert np.asarray(rec["internal"]["rod_forces_n"]).shape == (2, 3)
 
 
 def test_negative_tip_load_current_and_repeat(capsys):
@@ -33,7 +34,7 @@ def test_negative_tip_load_current_and_repeat(capsys):
     rec = json.loads(out)
     assert rec["repeat"] == 3 and rec["solve_ms_median"] > 0
     assert -0.16 < rec["tip"][0] < -0.11   # about 135 mm (§5.5)
-    assert rec["sma_temperature_c"][0] > 80
+    assert rec["internal"]["sma_temperature_c"][0] > 80
 
 
 @pytest.mark.parametrize("argv, fragment", [

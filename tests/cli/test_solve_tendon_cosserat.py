@@ -40,9 +40,9 @@ def test_preset_output_fields_and_physics(capsys):
                            "--json")
     assert code == 0
     d = json.loads(out)
-    for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms", "solve_ms_median",
-                "tendon_displacements_m"):
+    for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms", "solve_ms_median"):
         assert key in d
+    assert "tendon_displacements_m" in d["internal"]
     assert d["converged"] is True and d["repeat"] == 3
     assert np.allclose(d["shape"][0], [0.0, 0.0, 0.0])
     assert np.allclose(d["shape"][-1], d["tip"])
@@ -65,7 +65,7 @@ def test_robot_file_arc_and_tip_force(tmp_path, capsys):
     Ls = 0.3 * (1 - eps)
     expected = [(1 - math.cos(kappa * Ls)) / kappa, 0.0, math.sin(kappa * Ls) / kappa]
     assert np.linalg.norm(np.array(d["tip"]) - expected) < 1e-6
-    assert d["tendon_displacements_m"][0] > 0 > d["tendon_displacements_m"][1]
+    assert d["internal"]["tendon_displacements_m"][0] > 0 > d["internal"]["tendon_displacements_m"][1]
     code, out, _ = run_cli(capsys, "--robot", str(path), "--tensions", "2,0", "--tip-force", "0,0.05,0", "--json")
     assert code == 0 and json.loads(out)["tip"][1] > 1e-3
 

@@ -19,12 +19,13 @@ def test_tensions_bend_toward_the_pulled_cable(capsys):
                         "--repeat", "2", "--json")
     assert code == 0
     rec = json.loads(out)
-    for key in ("tip", "disks", "converged", "iterations", "residual", "solve_ms", "solve_ms_median", "beta_rad"):
+    for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms", "solve_ms_median"):
         assert key in rec
+    assert "beta_rad" in rec["internal"]
     assert rec["converged"] is True and rec["residual"] <= rec["tolerance"]
-    assert len(rec["disks"]) == 21 and rec["disks"][0] == [0.0, 0.0, 0.0]
+    assert len(rec["shape"]) == 21 and rec["shape"][0] == [0.0, 0.0, 0.0]
     assert rec["tip"][1] > 0.05  # the cable at phi = 0 sits on +y
-    assert rec["cable_displacement_m"][0] < 0
+    assert rec["internal"]["cable_displacement_m"][0] < 0
 
 
 def test_friction_modes_order_the_bend(capsys):
