@@ -8,16 +8,11 @@
 
 Host heartbeats are sent at the bench's period while ``heartbeat`` is True; the simulator is stepped
 in 1 ms ticks (the clock is a SimClock shared with the simulator, as in embedded mode).
-``SimProcess`` starts ``vsbench sim`` in its own process (real time) for tests over a real bus.
+``firmware_sim.process.SimProcess`` starts ``vsbench sim`` in its own process (real time) for tests over a real bus.
 """
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import threading
 import uuid
-from pathlib import Path
 
 import can
 
@@ -28,14 +23,15 @@ from protocol.errors import ProtocolError
 
 
 class EmbeddedRig:
-    def __init__(self, bench, channel: str | None = None, seed: int = 0, faults=None, tick_s: float = 0.001) -> None:
+    def __init__(self, bench, channel: str | None = None, seed: int = 0, faults=None, tick_s: float = 0.001,
+                 stepping: str | None = None) -> None:
         self.channel = channel or f"rig-{uuid.uuid4().hex[:10]}"
         self.codec = get_codec()
         self.clock = SimClock()
         self.sim_bus = can.Bus(interface="virtual", channel=self.channel, preserve_timestamps=True)
         self.host_bus = can.Bus(interface="virtual", channel=self.channel, preserve_timestamps=True)
         try:
-            self.sim = Simulator(bench, self.sim_bus, self.clock, seed=seed, faults=faults)
+            self.sim = Simulator(bench, self.sim_bus, self.clock, seed=seed, faults=faults, stepping=stepping)
         except BaseException:
             self.close()
             raise
@@ -122,46 +118,3 @@ class EmbeddedRig:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-class SimProcess:
-    """``vsbench sim`` (real time) as a subprocess on a bus; ``ready`` once its ready line is on stderr.
-
-        with SimProcess(bench_path, "udp_multicast", "ff11::7673:1", port=43113, duration=5) as sim: ...
-    """
-
-    def __init__(self, bench_path, interface: str, channel: str, port: int | None = None,
-                 duration: float | None = None, extra: tuple = (), ready_timeout_s: float = 30.0) -> None:
-        root = Path(__file__).resolve().parents[1]
-        cmd = [sys.executable, "-m", "host.cli.main", "sim", "--bench", str(bench_path), "--interface", interface,
-               "--channel", channel, *(("--port", str(port)) if port else ()),
-               *(("--duration", str(duration)) if duration else ()), *extra]
-        self.proc = subprocess.Popen(cmd, cwd=root, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
-                                     env={**os.environ, "PYTHONPATH": str(root)})
-        self.ready = threading.Event()
-        self.lines: list[str] = []
-        threading.Thread(target=self._read, daemon=True).start()
-        if not self.ready.wait(ready_timeout_s):
-            self.stop()
-            raise RuntimeError("simulator did not become ready: " + "".join(self.lines))
-
-    def _read(self) -> None:
-        for line in self.proc.stderr:
-            self.lines.append(line)
-            if "ready" in line:
-                self.ready.set()
-
-    def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
-
-    def __enter__(self) -> "SimProcess":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.stop()

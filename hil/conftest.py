@@ -10,8 +10,17 @@ import uuid
 
 import pytest
 
-from hil.harness import BENCHES, module_available, open_link
+from hil.harness import BENCHES, LinkUnavailable, module_available, open_link
 from hil.listener import Listener
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item):
+    """A link this machine cannot make (no SocketCAN vcan0) skips the test with the kernel's reason."""
+    try:
+        return (yield)
+    except LinkUnavailable as exc:
+        pytest.skip(str(exc))
 
 
 def need_module(module: str, owner: str) -> None:

@@ -1,6 +1,6 @@
 """Acceptance over a real bus: ``vsbench sim`` in its own process on udp_multicast (an ff11:: group and
 port unique to each test), watched by a listener that is not vsbench code: a plain python-can bus and
-cantools with ``protocol/bench.dbc`` (only the process launcher comes from firmware_sim.testing)."""
+cantools with ``protocol/bench.dbc`` (only the process launcher comes from firmware_sim.process)."""
 from __future__ import annotations
 
 import time
@@ -12,7 +12,7 @@ import can
 import cantools
 import pytest
 
-from firmware_sim.testing import SimProcess
+from firmware_sim.process import SimProcess
 
 pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
 
@@ -31,8 +31,8 @@ def unique_group_and_port() -> tuple[str, int]:
 
 def start_sim(group: str, port: int, duration: float, bench: Path = BENCH) -> SimProcess:
     """The simulator under test; real-time scheduling where permitted (else it warns and runs normally)."""
-    return SimProcess(bench, "udp_multicast", group, port=port, duration=duration,
-                      extra=("--seed", "3", "--rt-priority", "10"))
+    return SimProcess(bench, ["--interface", "udp_multicast", "--channel", group, "--port", str(port)], seed=3,
+                      duration_s=duration, extra=["--rt-priority", "10"], ready_timeout_s=30.0)
 
 
 def bench_devices(bench: Path = BENCH) -> list[dict]:
