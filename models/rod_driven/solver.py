@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.damped_newton import STATUS as NEWTON_STATUS
+from models.damped_newton import damped_newton
 from models.errors import InputError
 from models.solution import Solution
 
@@ -181,48 +183,11 @@ def _norm(res: np.ndarray, n: int) -> float:
 
 
 def _newton(pb: _Problem, z: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float, int, str]:
+    """The shared damped Newton on the KKT system; a step that does not descend still creeps 1/2048 forward."""
     n = pb.asm.n_x
-    res, J, _ = _evaluate(pb, z, True)
-    res = res.copy()
-    norm = _norm(res, n)
-    it = 0
-    message = "max iterations reached"
-    while it < max_iter:
-        if not np.isfinite(norm):
-            message = "residual not finite"
-            break
-        if norm <= tol:
-            message = "converged"
-            break
-        try:
-            dz = np.linalg.solve(J, -res)
-        except np.linalg.LinAlgError:
-            message = "singular Jacobian"
-            break
-        it += 1
-        merit = float(res @ res)
-        alpha, accepted = 1.0, False
-        while alpha >= 1.0 / 1024:
-            z_try = z + alpha * dz
-            r_try, _, _ = _evaluate(pb, z_try, False)
-            if np.all(np.isfinite(r_try)) and float(r_try @ r_try) <= (1.0 - 1e-4 * alpha) * merit:
-                accepted = True
-                break
-            alpha *= 0.5
-        if not accepted:  # take the shortest step anyway; Newton may still recover
-            z_try = z + alpha * dz
-            r_try, _, _ = _evaluate(pb, z_try, False)
-        z = z_try
-        new_norm = _norm(r_try, n)
-        if accepted and alpha == 1.0 and new_norm <= 0.1 * norm:
-            res = r_try.copy()  # fast contraction: keep the Jacobian (chord step), J is not overwritten
-        else:
-            res, J, _ = _evaluate(pb, z, True)
-            res = res.copy()
-        norm = _norm(res, n)
-    if norm <= tol:
-        message = "converged"
-    return z, norm, it, message
+    z, norm, it, status = damped_newton(lambda zz, jac: _evaluate(pb, zz, jac)[:2], z, tol=tol, max_iter=max_iter,
+                                        norm=lambda res: _norm(res, n), min_step=1.0 / 1024, on_no_descent="creep")
+    return z, norm, it, NEWTON_STATUS[status]
 
 
 def _guess_vector(robot, D6, guess) -> np.ndarray:

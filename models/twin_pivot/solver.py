@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.damped_newton import STATUS as NEWTON_STATUS
+from models.damped_newton import damped_newton
 from models.errors import InputError
 from models.solution import Solution
 
@@ -164,54 +166,10 @@ def _evaluate(pb: _Problem, beta: np.ndarray, with_jacobian: bool):
 
 
 def _newton(pb, beta, tol, max_iter):
-    """Damped Newton; the Jacobian is kept while the residual falls fast (chord steps), else rebuilt."""
-    res, J = _evaluate(pb, beta, True)
-    J, res = J.copy(), res.copy()
-    fresh = True
-    norm = float(np.max(np.abs(res)))
-    it = 0
-    msg = "max iterations reached"
-    while it < max_iter:
-        if not math.isfinite(norm):
-            msg = "residual not finite"
-            break
-        if norm <= tol:
-            msg = "converged"
-            break
-        try:
-            step = np.linalg.solve(J, -res)
-        except np.linalg.LinAlgError:
-            msg = "singular Jacobian"
-            break
-        it += 1
-        merit = float(res @ res)
-        alpha, accepted = 1.0, False
-        while alpha >= 1e-3:
-            trial = beta + alpha * step
-            r, _ = _evaluate(pb, trial, False)
-            if np.all(np.isfinite(r)) and float(r @ r) <= (1 - 1e-4 * alpha) * merit:
-                accepted = True
-                break
-            alpha *= 0.5
-        if not accepted:
-            if not fresh:  # a stale Jacobian: rebuild it and retry from the same point
-                res, Jn = _evaluate(pb, beta, True)
-                J, fresh = Jn.copy(), True
-                res = res.copy()
-                continue
-            msg = "line search failed: no descent (no equilibrium near this state?)"
-            break
-        beta = trial
-        new_norm = float(np.max(np.abs(r)))
-        if alpha < 1.0 or new_norm > 0.1 * norm:
-            res, Jn = _evaluate(pb, beta, True)
-            J, res, fresh = Jn.copy(), res.copy(), True
-        else:
-            res, fresh = r.copy(), False
-        norm = float(np.max(np.abs(res)))
-    if norm <= tol:
-        msg = "converged"
-    return beta, norm, it, msg
+    """The shared damped Newton on the disc equilibria (a stale Jacobian is rebuilt before giving up)."""
+    beta, norm, it, status = damped_newton(lambda b, jac: _evaluate(pb, b, jac), beta, tol=tol, max_iter=max_iter,
+                                           min_step=1e-3, on_no_descent="stop")
+    return beta, norm, it, NEWTON_STATUS[status]
 
 
 def distal_lengths(asm: Assembled, span_len: np.ndarray) -> np.ndarray:
