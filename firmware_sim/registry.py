@@ -25,7 +25,11 @@ def make_firmware(bench, entry, spec, codec, seed: int, t0: float = 0.0):
     model = PARSERS[entry.device_class](table)
     table.done()
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(entry.index)]))
-    if entry.device_class == "motor":
+    if getattr(entry, "driver", "vsbench") in ("cia402", "cia401"):     # a CANopen device: its own firmware
+        from firmware_sim.canopen.factory import canopen_firmware_class
+
+        cls = canopen_firmware_class(entry, model)
+    elif entry.device_class == "motor":
         cls = DcMotorFirmware if isinstance(model, DcMotorModel) else StepperFirmware
     else:
         cls = FIRMWARE[entry.device_class]

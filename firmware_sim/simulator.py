@@ -19,6 +19,7 @@ from collections import deque
 
 import numpy as np
 
+from firmware_sim.canopen.router import CanopenRouter
 from firmware_sim.faults import FaultPlan, plan_from
 from firmware_sim.plant import make_plant
 from firmware_sim.registry import make_firmware
@@ -44,6 +45,7 @@ class Simulator:
         self.devices = {e.name: make_firmware(bench, e, self.spec, self.codec, self.seed, self.t0)
                         for e in bench.devices}
         self._order = list(self.devices.values())
+        self.canopen = CanopenRouter(self._order, self.t0, bench)     # CANopen frames -> the bench's CiA 402/401 nodes
         self._actuators = [fw for fw in self._order if fw.is_actuator]
         self._sensors = [fw for fw in self._order if not fw.is_actuator]
         self._by_address = {(fw.cls.id, fw.node): fw for fw in self._order}
@@ -103,6 +105,8 @@ class Simulator:
     def _dispatch(self, msg, t: float) -> None:
         if msg.is_error_frame:
             return
+        if self.canopen and self.canopen.take(msg, t):
+            return                      # a CANopen frame of the bench: its nodes answer, never the codec
         try:
             frame = self.codec.decode(msg)
         except ProtocolError:
