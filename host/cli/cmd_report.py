@@ -6,11 +6,16 @@ import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("run_dir", metavar="DIR", help="a run directory written by vsbench run")
+    parser.add_argument("run_dir", metavar="DIR", help="a run directory written by vsbench run, or a campaign directory")
     parser.add_argument("--no-plots", action="store_true", help="only the text summary")
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    if (Path(args.run_dir) / "campaign.json").is_file():    # a campaign directory (vsbench campaign)
+        from host.campaign.report_cli import report_campaign
+        return report_campaign(args.run_dir, plots=not args.no_plots)
     from host.rundir.report import ReportError, summary_page
 
     try:

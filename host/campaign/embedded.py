@@ -1,0 +1,55 @@
+"""One embedded run (the bench's simulator in-process on a simulated clock, as ``vsbench run`` without
+``--interface``) of a loaded bench and sequence into a run directory, callable from any thread (no signal
+handlers, no progress bar): what a campaign worker executes."""
+from __future__ import annotations
+
+import itertools
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+_channels = itertools.count()
+
+
+@dataclass
+class EmbeddedResult:
+    result: object                 # host.run.RunResult
+    plant_model_failures: int      # solves where the plant fell back to its stand-in or held the last state
+    plant_last_error: str
+
+
+def run_embedded(sequence, bench, out: str | Path, *, seed: int = 0, plots: bool = True) -> EmbeddedResult:
+    """Run ``sequence`` on ``bench``'s simulator into ``out`` (a new directory; refused if it holds a run)."""
+    from firmware_sim.simulator import Simulator
+    from protocol.clock import SimClock
+    from protocol.transport import BusConfig, open_bus
+
+    from host.node import HostNode
+    from host.run import Runner, SimOperator
+    from host.rundir import RunDir
+
+    cfg = BusConfig("virtual", f"vsbench-campaign-{os.getpid()}-{next(_channels)}")
+    clock = SimClock()
+    sim_bus = open_bus(cfg)
+    host_bus = open_bus(cfg)
+    rundir = None
+    try:
+        sim = Simulator(bench, sim_bus, clock, seed=seed)
+        rundir = RunDir(out)
+        node = HostNode(bench, host_bus, clock, rundir.frames, tick=sim.step_until)
+        runner = Runner(bench, sequence, node, rundir, SimOperator(sim), mode="embedded")
+        try:
+            result = runner.run()
+        finally:
+            node.close()
+    finally:
+        for bus in (sim_bus, host_bus):
+            try:
+                bus.shutdown()
+            except Exception:     # python-can virtual: already shut down by the node
+                pass
+    if plots:
+        from host.rundir.plots import make_plots
+        make_plots(rundir.path)
+    plant = sim.plant
+    return EmbeddedResult(result, int(getattr(plant, "model_failures", 0)), str(getattr(plant, "last_model_error", "")))
