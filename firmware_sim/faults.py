@@ -13,7 +13,7 @@
     [[faults.reboot]]           # the device reboots (BOOT -> PREOP, REBOOTED EMCY) at this time
     device = "rod11"
     at_s = 3.0
-    [[faults.sensor]]           # stuck | nan | noise (noise_std in the sensor's SI unit)
+    [[faults.sensor]]           # stuck | nan | noise (noise_std in the sensor's SI unit) | stop (trackers)
     device = "lc11"
     mode = "noise"
     start_s = 2.0
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from firmware_sim.params import Table
 from protocol.tomlfile import FileError, TomlFile
 
-SENSOR_MODES = ("stuck", "nan", "noise")
+SENSOR_MODES = ("stuck", "nan", "noise", "stop")   # stop: a tracker's stream stops (trackers only)
 TIME_BASES = ("simulator", "host_start")
 SENSOR_CLASSES = ("loadcell", "daq", "tracker", "regulator")
 
@@ -95,6 +95,9 @@ class FaultPlan:
         for w in table.tables("sensor"):
             name = device(w, SENSOR_CLASSES)
             mode = w.choice("mode", None, SENSOR_MODES)
+            if mode == "stop" and devices[name] != "tracker":
+                raise w.error("mode", f"{w.label}.mode: 'stop' is a tracker's stream stopping; {name} is a "
+                                      f"{devices[name]}")
             a = w.number("start_s", None, 0.0)
             b = w.number("end_s", math.inf, a)
             std = w.number("noise_std", 0.0 if mode != "noise" else None, 0.0)

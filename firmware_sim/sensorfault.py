@@ -11,7 +11,7 @@ class SensorFault:
     (scalar or array) to what the faulty sensor returns."""
 
     def __init__(self) -> None:
-        self.mode: str | None = None       # None, "stuck", "nan", "noise"
+        self.mode: str | None = None       # None, "stuck", "nan", "noise", "stop"
         self.noise_std = 0.0
         self._stuck = None
 
@@ -19,7 +19,7 @@ class SensorFault:
         self.mode, self.noise_std, self._stuck = mode, noise_std, None
 
     def apply(self, value, rng: np.random.Generator):
-        if self.mode is None:
+        if self.mode is None or self.mode == "stop":     # stop: the device sends nothing (its firmware's job)
             return value
         if self.mode == "nan":
             return value * math.nan

@@ -38,7 +38,7 @@ class TrackerFirmware(Firmware):
         self.streaming = bool(s["streaming"])
 
     def send_status(self, t: float) -> None:
-        if not self.streaming:
+        if not self.streaming or self.sensor.mode == "stop":
             return
         pts = self.markers_true + self.rng.normal(0.0, self.model.noise_m, self.markers_true.shape)
         pts = self.sensor.apply(pts, self.rng)

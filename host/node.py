@@ -54,6 +54,7 @@ class HostNode:
         self.lost_factor = lost_factor
         self.silence_s = silence_s if silence_s is not None else lost_factor * max(
             [d.heartbeat_period_s for d in bench.devices] or [0.1])
+        self.services: list[Callable[[float], list]] = []   # host-side devices (trackers): called each poll
         self.proxies = {d.name: make_proxy(d, self) for d in bench.devices}
         self._by_address = {(d.device_class, d.node): self.proxies[d.name] for d in bench.devices}
         self.host_state = HOST_STATES["IDLE"]
@@ -167,6 +168,9 @@ class HostNode:
         if self.tick is not None:
             self.tick(now)
         self.poll()
+        for serve in self.services:
+            for event in serve(now):
+                self._emit(event)
         if self.heartbeat_enabled and now >= self.next_heartbeat_t:
             self.send_heartbeat()
             period = self.bench.host_heartbeat_period_s
@@ -227,6 +231,9 @@ class HostNode:
         return events
 
     def close(self) -> None:
+        for proxy in self.proxies.values():
+            if hasattr(proxy, "close"):
+                proxy.close()
         try:
             self.bus.shutdown()
         except Exception:

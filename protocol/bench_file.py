@@ -24,7 +24,7 @@ from protocol.tomlfile import FileError, TomlFile
 
 _TOP = {"bench", "bus", "host", "devices", "plant", "faults", "operator"}
 _DEVICE_KEYS = {"name", "class", "node", "role", "heartbeat_period_s", "status_period_s", "watchdog_timeout_s",
-                "params", "model"}
+                "params", "model", "driver", "tracker"}
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,15 @@ class DeviceEntry:
     params: dict = field(default_factory=dict)   # initial configuration, SI, by parameter name
     model: dict = field(default_factory=dict)    # simulator-only physics parameters (raw)
     index: int = 0                               # position in [[devices]] (for error lines)
+    driver: str = "vsbench"                      # protocol.drivers: who speaks for the device
+    tracker: dict = field(default_factory=dict)  # [devices.tracker]: a host-side tracker's stream (raw)
+
+    @property
+    def on_bus(self) -> bool:
+        """False for a tracker the host reads itself (NatNet, NDI, QTM): no CAN node, no bus traffic."""
+        from protocol.drivers import HOST_TRACKER_DRIVERS
+
+        return self.driver not in HOST_TRACKER_DRIVERS
 
 
 @dataclass(frozen=True)
@@ -81,7 +90,7 @@ class Bench:
         spec = spec or load_spec()
         rate = host_command_rate_hz or self.control_rate_hz
         streams = [Stream("HOST_HEARTBEAT", L.HOST["HEARTBEAT"][0], self.host_heartbeat_period_s)]
-        for d in self.devices:
+        for d in (d for d in self.devices if d.on_bus):
             kinds = L.CLASSES[d.device_class]
             streams.append(Stream(f"{d.name}.STATUS", kinds["STATUS"][0], d.status_period_s))
             if "STATUS2" in kinds:
@@ -180,10 +189,21 @@ def parse_bench(doc: TomlFile, spec: DeviceSpec | None = None, max_load: float |
         model = d.get("model") or {}
         if not isinstance(model, dict):
             raise doc.error((*at, "model"), f"device {dname}: model must be a table")
+        from protocol.drivers import DEFAULT_DRIVER, HOST_TRACKER_DRIVERS, drivers_for
+
+        driver = d.get("driver", DEFAULT_DRIVER)
+        if driver not in drivers_for(cls_name):
+            raise doc.error((*at, "driver"), f"device {dname}: driver {driver!r} is not one for class {cls_name} "
+                                             f"(known: {', '.join(drivers_for(cls_name))})")
+        tracker = d.get("tracker") or {}
+        if not isinstance(tracker, dict) or (tracker and driver not in HOST_TRACKER_DRIVERS):
+            raise doc.error((*at, "tracker"), f"device {dname}: a [devices.tracker] table belongs to a tracker with "
+                                              f"driver {', '.join(HOST_TRACKER_DRIVERS)}")
         seen_names[dname] = i
         seen_nodes[(cls_name, node)] = dname
         devices.append(DeviceEntry(dname, cls_name, node, role, periods["heartbeat_period_s"],
-                                   periods["status_period_s"], periods["watchdog_timeout_s"], params, model, i))
+                                   periods["status_period_s"], periods["watchdog_timeout_s"], params, model, i,
+                                   driver, tracker))
     for i, d in enumerate(devices):
         if d.watchdog_timeout_s <= hb:
             raise doc.error(("devices", i, "watchdog_timeout_s"),

@@ -13,10 +13,14 @@ DRIVERS: dict[str, tuple[str, ...]] = {
     "vsbench": ALL_CLASSES,
     "cia402": ("motor",),
     "cia401": ("daq", "loadcell", "regulator", "sma"),
+    "natnet": ("tracker",),      # OptiTrack Motive's NatNet stream (UDP, unicast)
+    "ndi": ("tracker",),         # NDI Aurora / Polaris over USB serial (scikit-surgerynditracker)
+    "qtm": ("tracker",),         # Qualisys Track Manager's real-time protocol (qtm-rt)
 }
 
 DEFAULT_DRIVER = "vsbench"
 CANOPEN_DRIVERS = ("cia402", "cia401")
+HOST_TRACKER_DRIVERS = ("natnet", "ndi", "qtm")   # trackers that are no CAN node: the host reads them directly
 
 
 def drivers_for(device_class: str) -> list[str]:

@@ -2,6 +2,7 @@
 
     vsbench sim --bench benches/yang-sma.toml --interface udp_multicast --channel ff11::7673:6231 [--port P]
                 [--bitrate B] [--seed N] [--duration S] [--faults FILE] [--substep S] [--log FILE.blf]
+                [--natnet-port P]     # a bench tracker with driver "natnet": its NatNet server on 127.0.0.1
 
 Prints one line ``vsbench sim: ready <bench> on <interface> <channel> (<n> devices)`` on stderr once the
 bus is open; SIGINT/SIGTERM stop cleanly (bus shut down, log flushed).  Exit 2 on bad arguments or files.
@@ -23,6 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--faults", help="TOML file with a [faults] table (replaces the bench's)")
     parser.add_argument("--substep", type=float, default=0.001, help="simulation substep, s (default 0.001)")
     parser.add_argument("--log", help="write every frame sent to this .blf/.asc file")
+    parser.add_argument("--natnet-port", type=int, metavar="P",
+                        help="NatNet command port of a natnet tracker (default: the bench's; data port P+1); "
+                             "served on 127.0.0.1 only")
     parser.add_argument("--rt-priority", type=int, metavar="P",
                         help="run under SCHED_FIFO priority P (1-99) for low period jitter on a loaded machine; "
                              "needs CAP_SYS_NICE, otherwise a warning and normal scheduling")
@@ -47,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
         return usage(f"--duration {args.duration}: must be > 0")
     if not 1e-5 <= args.substep <= 0.01:
         return usage(f"--substep {args.substep}: must be in [1e-5, 0.01] s")
+    if args.natnet_port is not None and not 0 <= args.natnet_port <= 65534:
+        return usage(f"--natnet-port {args.natnet_port}: must be 0..65534 (0: any free port)")
     if args.rt_priority is not None and not 1 <= args.rt_priority <= 99:
         return usage(f"--rt-priority {args.rt_priority}: must be 1..99")
     try:
@@ -80,13 +86,19 @@ def run(args: argparse.Namespace) -> int:
                             log=log)
         except FileError as exc:
             return usage(str(exc))
+        try:
+            natnet = [f"natnet {fw.attach_udp(args.natnet_port, args.natnet_port and args.natnet_port + 1)}"
+                      for fw in sim.devices.values() if hasattr(fw, "attach_udp")]
+        except OSError as exc:
+            return usage(f"NatNet server on 127.0.0.1: {exc}")
         if args.rt_priority is not None:
             import os
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
             except (PermissionError, OSError, AttributeError) as exc:
                 print(f"vsbench sim: warning: --rt-priority not applied ({exc}); normal scheduling", file=sys.stderr)
-        print(f"vsbench sim: ready {bench.name} on {cfg.interface} {cfg.channel} ({len(sim.devices)} devices)",
+        print(f"vsbench sim: ready {bench.name} on {cfg.interface} {cfg.channel} ({len(sim.devices)} devices)"
+              + "".join(f", {n} on 127.0.0.1" for n in natnet),
               file=sys.stderr, flush=True)
         sim.run(stop, duration=args.duration)
         print(f"vsbench sim: stopped after {sim.t - sim.t0:.3f} s, {sim.frames_sent} frames sent, "

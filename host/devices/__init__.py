@@ -13,6 +13,10 @@ PROXIES = {"motor": MotorProxy, "sma": SmaProxy, "regulator": RegulatorProxy, "l
 
 
 def make_proxy(entry, node) -> DeviceProxy:
+    if not getattr(entry, "on_bus", True):     # a tracker the host reads itself (NatNet, NDI, QTM)
+        from host.trackers.proxy import HostTrackerProxy
+
+        return HostTrackerProxy(entry, node)
     return PROXIES[entry.device_class](entry, node)
 
 

@@ -198,6 +198,8 @@ class Runner:
         for p in node.proxies.values():
             if p.entry.device_class == "tracker":
                 p.stream(True)
+            if hasattr(p, "attach_run"):         # a host-side tracker: its frames to tracker.csv
+                p.attach_run(self.rundir.path, self.t0)
         # a moment of data so that every signal (and tracker marker) has a first value
         node.wait_for(lambda: False, max(0.05, 3 * max(d.status_period_s for d in self.bench.devices)))
         self.log_node_events(arming=True)
@@ -269,6 +271,8 @@ class Runner:
             return f"device rebooted: {ev.device}"
         if ev.kind == "bus_silence":
             return f"bus silent for {d.get('silent_for_s')} s"
+        if ev.kind == "tracker_lost" and d.get("action") == "abort":
+            return f"tracker stream lost: {ev.device} (no frame for {d.get('silent_for_s')} s, limit {d.get('limit_s')} s)"
         if ev.kind == "state_change" and d.get("to") != "OPERATIONAL":
             return f"{ev.device} left OPERATIONAL: now {d.get('to')} (fault {d.get('fault')})"
         return None
@@ -831,6 +835,14 @@ class Runner:
         self.tip_tracks.append(rec)
         self.event("tip_error", step=step.label, feedforward=f["feedforward"], tip_error_mm=rec["tip_error_mm"])
         return {k: rec[k] for k in ("feedforward", "tip_m", "tip_error_mm", "final_setpoints_m")}
+
+    def step_register_tracker(self, step, f, bindings):
+        """Fit the tracker's frame to the base frame and apply it (host.run.tracker_registration)."""
+        from host.run.tracker_registration import register_tracker
+
+        def abort(reason):
+            raise RunAborted(reason)
+        return (yield from register_tracker(self, step, f, abort))
 
     def step_sweep(self, step, f, bindings):
         for value in f["values"]:

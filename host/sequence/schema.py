@@ -177,6 +177,13 @@ STEPS: dict[str, dict[str, F]] = {
         "marker": F("int", 0, "", 0, 15),
         "label": F("text", default=None),
     },
+    "register_tracker": {
+        "using": F("text", "base_markers", choices=("base_markers",),
+                   help="the base rigid body's markers against their base-frame positions ([devices.tracker])"),
+        "average_s": F("number", 1.0, "s", 0.05, 60.0, help="markers averaged over this time"),
+        "fit_scale": F("bool", False, help="fit a scale too (a tracker calibrated in other units)"),
+        "max_residual_m": F("number", 0.002, "m", 1e-6, 0.1, help="abort if any marker's residual exceeds this"),
+    },
     "sweep": {
         "variable": F("text"),
         "values": F("numbers"),
@@ -190,7 +197,7 @@ STEPS: dict[str, dict[str, F]] = {
 }
 
 STEP_TYPES = ("move", "tare", "set_tensions", "set_lengths", "set_pressures", "stiffen", "release", "apply_load", "await_load", "hold",
-              "measure_stiffness", "measure_pose", "track_tip", "wait_until", "sweep", "repeat")
+              "measure_stiffness", "measure_pose", "track_tip", "wait_until", "register_tracker", "sweep", "repeat")
 STIFFEN_METHODS = ("sma", "erem_lock", "pam_cocontraction")
 
 
