@@ -148,9 +148,11 @@ def run(args: argparse.Namespace) -> int:
     line = (f"{'completed' if result.ok else 'ABORTED'}: {sequence.name} on {bench.name} ({mode}) in "
             f"{s.get('duration_s', 0):.2f} s, {s.get('frames', 0)} frames -> {rundir.path}")
     print(line)
-    for key, table in s.get("metrics", {}).items():
+    metrics = s.get("metrics", {})
+    for key, table in metrics.items():
         if key.startswith("stiffness_n_per_m_by_") and key != "stiffness_n_per_m_by_step":
-            print(f"  {key}: " + ", ".join(f"{k}: {v:.4g}" for k, v in table.items()))
+            ses = metrics.get(key.replace("stiffness_n_per_m_by_", "stiffness_se_n_per_m_by_"), {})
+            print(f"  {key}: " + ", ".join(f"{k}: {v:.4g} +- {float(ses.get(k) or 'nan'):.2g}" for k, v in table.items()))
     if not result.ok:
         where = s.get("aborted_step", {})
         print(f"vsbench run: aborted at step {where.get('label')} ({where.get('type')} {where.get('name')!r}): "

@@ -24,7 +24,9 @@ from models.sma_thermal import current_for_temperature_a
 from host.devices import CommandError, ConfigError
 from host.run.loops import DEFAULT_TENSION_SIGN, SmaBoostLoop, TensionLoop
 from host.control.sma_schedule import SmaScheduleConfig
+from host.control.uncertainty import SE_METHOD_STIFFNESS, SE_METHOD_TIP, stiffness_with_se
 from host.run.sma_monitor import SmaMonitor, sma_metrics
+from host.run.stiffness_metrics import stiffness_tables
 from host.run.traces import TensionTrace, length_metrics, tension_metrics
 from host.sequence.schema import Ref
 from host.sequence.validate import find_device, paired_loadcell, paired_motor
@@ -333,14 +335,7 @@ class Runner:
 
     def metrics(self) -> dict:
         m: dict = {"stiffness": self.measurements}
-        by_var: dict[str, dict[str, list[float]]] = {}
-        for rec in self.measurements:
-            for var, value in rec["bindings"].items():
-                by_var.setdefault(var, {}).setdefault(f"{value:g}", []).append(rec["stiffness_n_per_m"])
-        for var, table in by_var.items():
-            m[f"stiffness_n_per_m_by_{var}"] = {k: sum(v) / len(v) for k, v in table.items()}
-        if self.measurements:
-            m["stiffness_n_per_m_by_step"] = {_tag(r): r["stiffness_n_per_m"] for r in self.measurements}
+        m.update(stiffness_tables(self.measurements, _tag))
         m.update(tension_metrics(self.tension_responses))
         m.update(length_metrics(self.length_results))
         m.update(sma_metrics([mon.record() for mon in self.sma_monitors]))
@@ -355,6 +350,7 @@ class Runner:
         if self.poses:
             m["poses"] = self.poses
             m["tip_m_by_step"] = {_tag(r): r["tip_m"] for r in self.poses}
+            m["tip_se_m_by_step"] = {_tag(r): r["tip_se_m"] for r in self.poses}
         return m
 
     # -- steps -------------------------------------------------------------------------------
@@ -706,8 +702,10 @@ class Runner:
         return {"timed_out": False, "reading": reading()}
 
     def _tip_average(self, tracker, marker: int, seconds: float):
-        """Mean tip over ``seconds`` of the tracker's marker, smoothed by host.control.tracker_filter (a fresh,
-        quasi-static filter per window: it gates jumps and outliers within the window)."""
+        """(mean tip, fixes, standard error per axis) over ``seconds`` of the tracker's marker: the mean of
+        the fresh fixes a host.control.tracker_filter accepts (a fresh, quasi-static filter per window gates
+        jumps and outliers), and its standard error by ``host.control.uncertainty.mean_and_se``."""
+        from host.control.uncertainty import mean_and_se
         from host.run.tip_tracking import tracker_filter
 
         smoother = tracker_filter(self.bench, 1)
@@ -722,25 +720,25 @@ class Runner:
                 last_stamp = stamp
                 est = smoother.step(now, [pos])
                 if est.valid[0] and not est.rejected[0]:
-                    samples.append([float(v) for v in est.positions_m[0]])
-            if self.clock.now() >= end and samples:
+                    samples.append([float(v) for v in pos])
+            if self.clock.now() >= end and len(samples) >= 2:
                 break
             if self.clock.now() >= end + 1.0:
                 raise RunAborted(f"no tracker data for marker {marker} from {tracker.name}")
             yield
-        n = len(samples)
-        return [sum(s[i] for s in samples) / n for i in range(3)], n
+        mean, se = mean_and_se(samples)
+        return mean, len(samples), se
 
     def step_measure_stiffness(self, step, f, bindings):
         tracker = self.node.proxies[self.bench.of_class("tracker")[0].name]
         force = f["force_n"]
-        before, n0 = yield from self._tip_average(tracker, f["marker"], f["average_s"])
+        before, n0, se0 = yield from self._tip_average(tracker, f["marker"], f["average_s"])
         done = self.operator.apply_load(force, None)
         self.event("load", force_n=force, step=step.label)
         while not done():
             yield
         yield from self.wait(f["settle_s"])
-        after, n1 = yield from self._tip_average(tracker, f["marker"], f["average_s"])
+        after, n1, se1 = yield from self._tip_average(tracker, f["marker"], f["average_s"])
         if f["remove_after"]:
             done = self.operator.apply_load([0.0, 0.0, 0.0], None)
             self.event("load", force_n=[0.0, 0.0, 0.0], step=step.label)
@@ -752,9 +750,7 @@ class Runner:
             axis = [v / fmag for v in force]
         else:
             axis = [1.0 if a == f["axis"] else 0.0 for a in "xyz"]
-        along = sum(d * a for d, a in zip(deflection, axis))
-        f_along = sum(v * a for v, a in zip(force, axis))
-        stiffness = abs(f_along) / abs(along) if abs(along) > 1e-9 else math.inf
+        stiffness, stiffness_se, along, along_se = stiffness_with_se(force, axis, before, se0, after, se1)
         inputs = {
             "sma_current_a": {p.entry.role: p.current_a for p in self.node.proxies.values()
                               if p.entry.device_class == "sma"},
@@ -764,20 +760,23 @@ class Runner:
         }
         rec = {"label": step.label, "name": f["label"] or step.name, "bindings": dict(bindings), "force_n": force,
                "tip_before_m": before, "tip_loaded_m": after, "deflection_m": deflection,
-               "deflection_along_m": along, "stiffness_n_per_m": stiffness, "samples": [n0, n1],
+               "deflection_along_m": along, "deflection_along_se_m": along_se, "stiffness_n_per_m": stiffness,
+               "stiffness_se_n_per_m": stiffness_se, "tip_before_se_m": se0, "tip_loaded_se_m": se1,
+               "se_method": SE_METHOD_STIFFNESS, "samples": [n0, n1],
                "inputs": {k: v for k, v in inputs.items() if v}}
         self.measurements.append(rec)
-        self.event("stiffness", step=step.label, stiffness_n_per_m=stiffness, deflection_m=deflection,
-                   bindings=dict(bindings))
+        self.event("stiffness", step=step.label, stiffness_n_per_m=stiffness, stiffness_se_n_per_m=stiffness_se,
+                   deflection_m=deflection, bindings=dict(bindings))
         return {"stiffness_n_per_m": stiffness, "deflection_m": deflection}
 
     def step_measure_pose(self, step, f, bindings):
         tracker = self.node.proxies[self.bench.of_class("tracker")[0].name]
-        tip, n = yield from self._tip_average(tracker, f["marker"], f["average_s"])
+        tip, n, se = yield from self._tip_average(tracker, f["marker"], f["average_s"])
         rec = {"label": step.label, "name": f["label"] or step.name, "bindings": dict(bindings), "marker": f["marker"],
-               "tip_m": tip, "samples": n, "load_n": list(getattr(self.operator, "load_n", [0.0, 0.0, 0.0]))}
+               "tip_m": tip, "tip_se_m": se, "se_method": SE_METHOD_TIP, "samples": n,
+               "load_n": list(getattr(self.operator, "load_n", [0.0, 0.0, 0.0]))}
         self.poses.append(rec)
-        self.event("pose", step=step.label, tip_m=tip, bindings=dict(bindings))
+        self.event("pose", step=step.label, tip_m=tip, tip_se_m=se, bindings=dict(bindings))
         return {"tip_m": tip}
 
     def step_track_tip(self, step, f, bindings):

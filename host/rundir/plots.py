@@ -29,6 +29,11 @@ def read_signals(path: Path) -> tuple[list[str], dict[str, list[float]]]:
     return header, cols
 
 
+def _finite_or_zero(v) -> float:
+    """An error bar's half-length: 0 where the standard error is missing or not finite (no bar drawn)."""
+    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else 0.0
+
+
 def _numeric(values: list[float]) -> bool:
     return any(math.isfinite(v) for v in values)
 
@@ -92,13 +97,14 @@ def make_plots(run_dir: str | Path) -> list[Path]:
         metrics = json.loads(summary_path.read_text()).get("metrics", {})
         tables = {k[len("stiffness_n_per_m_by_"):]: v for k, v in metrics.items()
                   if k.startswith("stiffness_n_per_m_by_") and k != "stiffness_n_per_m_by_step"}
-        points = [(var, float(x), y) for var, tab in tables.items() for x, y in tab.items()
-                  if y is not None and math.isfinite(y)]
+        points = [(var, float(x), y, _finite_or_zero(metrics.get(f"stiffness_se_n_per_m_by_{var}", {}).get(x)))
+                  for var, tab in tables.items() for x, y in tab.items() if y is not None and math.isfinite(y)]
         if points:
             fig, ax = plt.subplots(figsize=(6, 4))
             for var in tables:
-                xy = sorted((x, y) for v, x, y in points if v == var)
-                ax.plot([p[0] for p in xy], [p[1] for p in xy], "o-", label=f"swept: {var}")
+                xy = sorted((x, y, e) for v, x, y, e in points if v == var)
+                ax.errorbar([p[0] for p in xy], [p[1] for p in xy], yerr=[2 * p[2] for p in xy], fmt="o-",
+                            capsize=4, label=f"swept: {var} (bars: 2 standard errors)")
             ax.set_xlabel(f"stiffening input: {', '.join(tables)} (sweep value, SI units)")
             ax.set_ylabel("stiffness (N/m)")
             ax.set_title("stiffness against the stiffening input"), ax.legend()
@@ -106,8 +112,9 @@ def make_plots(run_dir: str | Path) -> list[Path]:
         elif metrics.get("stiffness"):
             recs = metrics["stiffness"]
             fig, ax = plt.subplots(figsize=(6, 4))
-            ax.bar([r["name"] for r in recs], [r["stiffness_n_per_m"] for r in recs])
-            ax.set_ylabel("stiffness (N/m)"), ax.set_title("stiffness per measurement")
+            ax.bar([r["name"] for r in recs], [r["stiffness_n_per_m"] for r in recs],
+                   yerr=[2 * _finite_or_zero(r.get("stiffness_se_n_per_m")) for r in recs], capsize=4)
+            ax.set_ylabel("stiffness (N/m); bars: 2 standard errors"), ax.set_title("stiffness per measurement")
             plt.setp(ax.get_xticklabels(), rotation=30, ha="right", fontsize=7)
             save(fig, "stiffness.png")
     return written

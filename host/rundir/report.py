@@ -46,11 +46,19 @@ def summary_page(run_dir: str | Path) -> str:
         lines += ["", "## Stiffness (N/m)"]
         for k, tab in tables.items():
             var = k[len("stiffness_n_per_m_by_"):]
-            lines.append(f"| ${var} | stiffness (N/m) |")
-            lines.append("|---|---|")
-            lines += [f"| {x} | {y:.4g} |" for x, y in tab.items()]
+            ses = m.get(f"stiffness_se_n_per_m_by_{var}", {})
+            ratios = m.get(f"stiffness_ratio_by_{var}", {})
+            ratio_ses = m.get(f"stiffness_ratio_se_by_{var}", {})
+            ref = m.get(f"stiffness_ratio_reference_by_{var}")
+            lines.append(f"| ${var} | stiffness (N/m) | standard error (N/m) | ratio to ${var} = {ref} | ratio s.e. |")
+            lines.append("|---|---|---|---|---|")
+            lines += [f"| {x} | {y:.4g} | {_num(ses.get(x))} | {_num(ratios.get(x))} | {_num(ratio_ses.get(x))} |"
+                      for x, y in tab.items()]
+        if m.get("stiffness_se_method"):
+            lines.append(f"\nstandard errors: {m['stiffness_se_method']}")
     elif m.get("stiffness"):
-        lines += ["", "## Stiffness (N/m)"] + [f"- {r['name']}: {r['stiffness_n_per_m']:.4g}" for r in m["stiffness"]]
+        lines += ["", "## Stiffness (N/m)"] + [f"- {r['name']}: {r['stiffness_n_per_m']:.4g} "
+                                               f"+- {_num(r.get('stiffness_se_n_per_m'))}" for r in m["stiffness"]]
     lines += ["", "## Steps", "| step | type | name | t start (s) | t end (s) |", "|---|---|---|---|---|"]
     for st in s.get("steps", []):
         b = "".join(f" ${k}={v:g}" for k, v in st.get("bindings", {}).items())
@@ -63,3 +71,8 @@ def summary_page(run_dir: str | Path) -> str:
     if plots:
         lines += ["", "## Plots"] + [f"- plots/{p.name}" for p in plots]
     return "\n".join(lines) + "\n"
+
+
+def _num(v) -> str:
+    """A table cell: 4 significant digits, or a dash for a missing or non-finite value."""
+    return f"{v:.4g}" if isinstance(v, (int, float)) and v == v and abs(v) != float("inf") else "-"
