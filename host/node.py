@@ -5,6 +5,12 @@
     node.nmt("START")           # HOST_NMT to every device (or one class/node)
     for event in node.take_events(): ...   # heartbeat lost, EMCY, state changes, reboots, bus silence
 
+CANopen nodes of the bench (``driver = "cia402"/"cia401"``) are served by ``host.canopen``: their COB-IDs
+go to its master, never to the vsbench codec, so they are never counted malformed; ``nmt`` also sends
+CiA 301 NMT to them; the master's SDO, heartbeat and per-cycle work (CiA 402 step, RPDO, SYNC) run in
+``service``.  Error frames (SocketCAN) are bus events (``bus_error``: python-can ``BusState`` PASSIVE /
+ERROR for bus-off), not malformed frames; a bus-off is reported once as ``bus_off``.
+
 Every frame sent and received goes to the FrameLog.  Malformed frames (any ProtocolError on decode) are
 counted in ``node.malformed`` and dropped, never dispatched.  Supervision (``check``): a device whose
 last frame is older than ``lost_factor`` (3) of its heartbeat periods, or whose last heartbeat is older
@@ -55,6 +61,11 @@ class HostNode:
         self.silence_s = silence_s if silence_s is not None else lost_factor * max(
             [d.heartbeat_period_s for d in bench.devices] or [0.1])
         self.services: list[Callable[[float], list]] = []   # host-side devices (trackers): called each poll
+        from host.canopen import make_master
+
+        self.canopen = make_master(self)         # None on a bench without CANopen devices
+        self.bus_state = "ACTIVE"                # python-can BusState name, from SocketCAN error frames
+        self.error_frames = 0
         self.proxies = {d.name: make_proxy(d, self) for d in bench.devices}
         self._by_address = {(d.device_class, d.node): self.proxies[d.name] for d in bench.devices}
         self.host_state = HOST_STATES["IDLE"]
@@ -95,6 +106,8 @@ class HostNode:
         target = 255 if node is None else int(node)
         self.encode_and_send("host", "NMT", 0, command=self.spec.nmt_commands[command], target_class=cls_id,
                              target_node=target)
+        if self.canopen is not None:
+            self.canopen.nmt(command, device_class, node)
         self._emit(NodeEvent(self.clock.now(), "nmt", None,
                              {"command": command, "target_class": device_class or "all",
                               "target_node": "all" if node is None else node}))
@@ -125,7 +138,11 @@ class HostNode:
             if self.log is not None:
                 self._log(msg)
             if msg.is_error_frame:
-                self.malformed += 1
+                self._bus_error(msg, now)
+                continue
+            if self.canopen is not None and self.canopen.owns(msg.arbitration_id):
+                for event in self.canopen.on_message(msg, now):
+                    self._emit(event)
                 continue
             try:
                 frame = self.codec.decode(msg)
@@ -135,6 +152,16 @@ class HostNode:
             self._dispatch(frame, now)
         self.malformed += take_bad_lines(self.bus)    # lines a serial (slcan) bus could not parse
         return n
+
+    def _bus_error(self, msg, t: float) -> None:
+        """A SocketCAN error frame: a bus event (error passive, bus-off, ...), never a malformed frame."""
+        from host.canopen.bus_errors import classify_error_frame
+
+        self.error_frames += 1
+        info = classify_error_frame(msg)
+        if info["bus_state"] != self.bus_state:
+            self.bus_state = info["bus_state"]
+            self._emit(NodeEvent(t, "bus_off" if info["bus_off"] else "bus_error", None, info))
 
     def _log(self, msg) -> None:
         # One bus per log: the channel is dropped, because python-can's BLF writer turns the digits of a
@@ -168,6 +195,9 @@ class HostNode:
         if self.tick is not None:
             self.tick(now)
         self.poll()
+        if self.canopen is not None:
+            for event in self.canopen.service(now):
+                self._emit(event)
         for serve in self.services:
             for event in serve(now):
                 self._emit(event)

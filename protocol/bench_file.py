@@ -10,7 +10,9 @@ dicts, together with the :class:`TomlFile` so that their validator can report li
     [host]      heartbeat_period_s, control_rate_hz
     [[devices]] name, class, node, role, and optional heartbeat_period_s, status_period_s,
                 watchdog_timeout_s, [devices.params] (initial configuration by parameter name),
-                [devices.model] (simulator only)
+                [devices.model] (simulator only), driver ("vsbench" default, "cia402", "cia401") and,
+                for a CANopen driver, [devices.canopen] (``protocol.canopen_config``; parsed by
+                ``protocol.bench_canopen``: node ids, EDS objects and COB-ID collisions checked at load)
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ from protocol.tomlfile import FileError, TomlFile
 
 _TOP = {"bench", "bus", "host", "devices", "plant", "faults", "operator"}
 _DEVICE_KEYS = {"name", "class", "node", "role", "heartbeat_period_s", "status_period_s", "watchdog_timeout_s",
-                "params", "model", "driver", "tracker"}
+                "params", "model", "driver", "tracker", "canopen"}
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,7 @@ class DeviceEntry:
     index: int = 0                               # position in [[devices]] (for error lines)
     driver: str = "vsbench"                      # protocol.drivers: who speaks for the device
     tracker: dict = field(default_factory=dict)  # [devices.tracker]: a host-side tracker's stream (raw)
+    canopen: object = None                       # protocol.canopen_config.CanopenConfig of a cia402/cia401 entry
 
     @property
     def on_bus(self) -> bool:
@@ -66,6 +69,11 @@ class Bench:
     faults: dict
     operator: dict
     source: TomlFile
+    host_node_id: int = 127                      # [host] canopen_node_id: the host's CiA 301 heartbeat id
+
+    @property
+    def canopen_devices(self) -> list[DeviceEntry]:
+        return [d for d in self.devices if d.canopen is not None]
 
     def device(self, name: str) -> DeviceEntry:
         for d in self.devices:
@@ -90,7 +98,11 @@ class Bench:
         spec = spec or load_spec()
         rate = host_command_rate_hz or self.control_rate_hz
         streams = [Stream("HOST_HEARTBEAT", L.HOST["HEARTBEAT"][0], self.host_heartbeat_period_s)]
-        for d in (d for d in self.devices if d.on_bus):
+        if self.canopen_devices:
+            from protocol.bench_canopen import canopen_streams
+
+            streams += canopen_streams(self, rate)
+        for d in (d for d in self.devices if d.on_bus and d.canopen is None):
             kinds = L.CLASSES[d.device_class]
             streams.append(Stream(f"{d.name}.STATUS", kinds["STATUS"][0], d.status_period_s))
             if "STATUS2" in kinds:
@@ -144,6 +156,9 @@ def parse_bench(doc: TomlFile, spec: DeviceSpec | None = None, max_load: float |
                  0.001, 1.0, "host.heartbeat_period_s")
     rate = _number(doc, ("host", "control_rate_hz"), host.get("control_rate_hz", 100.0), 1.0, 1000.0,
                    "host.control_rate_hz")
+    from protocol.bench_canopen import check_canopen_bench, free_node, host_node_id, parse_canopen_entry
+
+    host_nid = host_node_id(doc, host)
     raw_devices = data.get("devices")
     if not isinstance(raw_devices, list) or not raw_devices:
         raise doc.error(("devices",), "a bench needs at least one [[devices]] entry")
@@ -164,6 +179,9 @@ def parse_bench(doc: TomlFile, spec: DeviceSpec | None = None, max_load: float |
                                             f"{', '.join(spec.classes)}")
         cls = spec.classes[cls_name]
         node = d.get("node")
+        if node is None and ("canopen" in d or d.get("driver") in ("cia402", "cia401")):
+            # a CANopen entry's node is never on the wire: the lowest free number keeps (class, node) keys unique
+            node = free_node(doc, at, dname, cls_name, raw_devices, seen_nodes, spec.max_nodes)
         if isinstance(node, bool) or not isinstance(node, int) or not 0 <= node < spec.max_nodes:
             raise doc.error((*at, "node"), f"device {dname}: node {node!r} must be an integer 0..{spec.max_nodes - 1}")
         if (cls_name, node) in seen_nodes:
@@ -199,11 +217,20 @@ def parse_bench(doc: TomlFile, spec: DeviceSpec | None = None, max_load: float |
         if not isinstance(tracker, dict) or (tracker and driver not in HOST_TRACKER_DRIVERS):
             raise doc.error((*at, "tracker"), f"device {dname}: a [devices.tracker] table belongs to a tracker with "
                                               f"driver {', '.join(HOST_TRACKER_DRIVERS)}")
+        canopen = parse_canopen_entry(doc, at, d, dname, driver, hb)
+        if canopen is not None:
+            # a CANopen device's heartbeat and watchdog are its 0x1017 / 0x1016 times ([devices.canopen])
+            for key in ("heartbeat_period_s", "watchdog_timeout_s"):
+                if key in d:
+                    raise doc.error((*at, key), f"device {dname}: {key} does not apply to a {driver} device; set "
+                                                f"heartbeat_producer_ms / heartbeat_consumer_ms in [devices.canopen]")
+            periods["heartbeat_period_s"] = canopen.heartbeat_producer_ms / 1000.0
+            periods["watchdog_timeout_s"] = canopen.heartbeat_consumer_ms / 1000.0
         seen_names[dname] = i
         seen_nodes[(cls_name, node)] = dname
         devices.append(DeviceEntry(dname, cls_name, node, role, periods["heartbeat_period_s"],
                                    periods["status_period_s"], periods["watchdog_timeout_s"], params, model, i,
-                                   driver, tracker))
+                                   driver, tracker, canopen))
     for i, d in enumerate(devices):
         if d.watchdog_timeout_s <= hb:
             raise doc.error(("devices", i, "watchdog_timeout_s"),
@@ -212,7 +239,9 @@ def parse_bench(doc: TomlFile, spec: DeviceSpec | None = None, max_load: float |
     result = Bench(name=name, description=str(bench.get("description", "")), robot=robot, preset=preset,
                    interface=str(interface), channel=str(channel), bitrate=bitrate, host_heartbeat_period_s=hb,
                    control_rate_hz=rate, devices=tuple(devices), plant=dict(data.get("plant", {})),
-                   faults=dict(data.get("faults", {})), operator=dict(data.get("operator", {})), source=doc)
+                   faults=dict(data.get("faults", {})), operator=dict(data.get("operator", {})), source=doc,
+                   host_node_id=host_nid)
+    check_canopen_bench(doc, result, spec)
     if max_load is not None:
         try:
             result.budget(spec).check(max_load)

@@ -13,6 +13,11 @@ PROXIES = {"motor": MotorProxy, "sma": SmaProxy, "regulator": RegulatorProxy, "l
 
 
 def make_proxy(entry, node) -> DeviceProxy:
+    """The proxy of a bench entry, chosen by its driver (vsbench protocol, CANopen, host-read tracker)."""
+    if getattr(entry, "canopen", None) is not None:
+        from host.canopen import make_canopen_proxy
+
+        return make_canopen_proxy(entry, node)
     if not getattr(entry, "on_bus", True):     # a tracker the host reads itself (NatNet, NDI, QTM)
         from host.trackers.proxy import HostTrackerProxy
 
