@@ -56,3 +56,10 @@ def run_embedded(sequence: Path, out: Path, faults=None, seed: int = 0):
         sim_bus.shutdown()
     events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
     return result, sim, json.loads((out / "summary.json").read_text()), events
+
+
+def read_csv(path: Path) -> list[dict]:
+    import csv
+
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
