@@ -149,6 +149,7 @@ class Cia402Drive(NodeApplication):
         self.setpoint_ack = False
         self.clipped = False
         self.fe_since = None
+        self.target_reached_since = None
         self.saturated_since = None
         self._writes = set()
         self._settings_from_od()
@@ -272,6 +273,7 @@ class Cia402Drive(NodeApplication):
         self.profile, self.profile_v = self.x, self.v
         self.setpoint_ack = False
         self.fe_since = None
+        self.target_reached_since = None
 
     def _leave_enabled(self, state: str) -> None:
         self.ps = state
@@ -347,6 +349,9 @@ class Cia402Drive(NodeApplication):
         self.physics(t, dt)
         if self.ps == ENABLED and self.mode == POSITION:
             self._check_following_error(t)
+            self._check_target_window(t)
+        else:
+            self.target_reached_since = None
         self.saturated_since = (self.saturated_since if self.saturated_since is not None else t) \
             if self.saturated and self.mode != DISABLE else None
         if self.saturated_since is not None and t - self.saturated_since >= OVER_CURRENT_TIME_S:
@@ -356,6 +361,17 @@ class Cia402Drive(NodeApplication):
             self.ps = FAULT                                       # 14
         elif stopped and self.ps == QUICK_STOP and self.co.value(0x605A) in (0, 1, 2, 3, 4):
             self.ps = SOD                                         # quick stop done, option 1..4: switch on disabled
+
+    def _check_target_window(self, t: float) -> None:
+        """Target reached (pp): the demand is at the target and the actual position is inside the position
+        window 0x6067 (for the window time 0x6068, checked when the statusword is built)."""
+        demand_done = getattr(self, "profile", self.target) == self.target
+        inside = abs(self.target - self.x) * self.counts_per_m <= self.co.value(0x6067)
+        if demand_done and inside:
+            if self.target_reached_since is None:
+                self.target_reached_since = t
+        else:
+            self.target_reached_since = None
 
     def _check_following_error(self, t: float) -> None:
         window = self.co.value(0x6065)
@@ -380,9 +396,8 @@ class Cia402Drive(NodeApplication):
             if self.mode_of_operation == PP:
                 if self.setpoint_ack:
                     sw |= SW_SETPOINT_ACK
-                reached = abs(self.target - self.x) * self.counts_per_m <= self.co.value(0x6067) \
-                    and abs(self.v) < 1e-4
-                if reached:
+                if self.target_reached_since is not None and \
+                        self.co.now - self.target_reached_since >= self.co.value(0x6068) / 1000.0 - 1e-9:
                     sw |= SW_TARGET_REACHED
             else:
                 sw |= SW_SETPOINT_ACK                          # csp: the drive follows the target

@@ -16,6 +16,8 @@ host's CiA 301 heartbeat (0x700 + ``host_node_id``, state operational) while ``h
 """
 from __future__ import annotations
 
+import dataclasses
+import types
 import uuid
 from typing import Self
 
@@ -47,6 +49,7 @@ class MasterRig:
         self.sdo_timeout_s = sdo_timeout_s
         self.frames: list[can.Message] = []
         self._next_hb = 0.0
+        self.last_heartbeat_t: float | None = None
 
     @property
     def t(self) -> float:
@@ -86,6 +89,7 @@ class MasterRig:
         while self.t < end - 1e-12:
             if self.heartbeat and self.t >= self._next_hb - 1e-12:
                 self.send(0x700 + self.host_node_id, bytes([0x05]))
+                self.last_heartbeat_t = self.t
                 self._next_hb = self.t + self.heartbeat_period_s
             self.clock.advance(self.tick_s)
             self.sim.step_until(self.t)
@@ -111,3 +115,24 @@ class MasterRig:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def with_canopen(bench, configs: dict, plant: dict | None = None):
+    """``bench`` with the named entries played as CANopen devices: ``configs`` maps an entry name to
+    ``(driver, CanopenConfig)``; ``plant`` replaces keys of the ``[plant]`` table (e.g. a faster solver).
+    Works whether or not the bench loader already knows ``driver`` / ``canopen`` (tests build CANopen
+    variants of the project's own benches with it)."""
+    entries = []
+    for entry in bench.devices:
+        if entry.name not in configs:
+            entries.append(entry)
+            continue
+        driver, cfg = configs[entry.name]
+        if all(hasattr(entry, f) for f in ("driver", "canopen")):
+            entries.append(dataclasses.replace(entry, driver=driver, canopen=cfg))
+        else:
+            entries.append(types.SimpleNamespace(**{**vars(entry), "driver": driver, "canopen": cfg}))
+    missing = set(configs) - {e.name for e in bench.devices}
+    if missing:
+        raise KeyError(f"bench {bench.name} has no device {', '.join(sorted(missing))}")
+    return dataclasses.replace(bench, devices=tuple(entries), plant={**bench.plant, **(plant or {})})
