@@ -24,9 +24,9 @@ def make_source(config, bench, clock):
     if config.driver == "ndi":
         from host.trackers.ndi import NdiSource
 
-        return NdiSource(config)
+        return NdiSource(config, clock)
     if config.driver == "qtm":
         from host.trackers.qtm import QtmSource
 
-        return QtmSource(config)
+        return QtmSource(config, clock)
     raise ValueError(f"no host-side source for tracker driver {config.driver!r}")

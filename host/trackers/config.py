@@ -9,7 +9,8 @@
     status_period_s = 0.01         # the stream's frame period: 100 Hz in Motive's camera settings
     [devices.tracker]
     server = "127.0.0.1"           # natnet: the Motive PC (its "Local Interface"); qtm: the QTM PC
-    command_port = 1510            # natnet: Motive's command port (frames come back unicast to the client)
+    command_port = 1510            # natnet: Motive's command port (frames come back unicast to the client);
+                                   # qtm: QTM's little-endian real-time port (default 22223)
     data_port = 1511               # natnet: Motive's data port
     local = "127.0.0.1"            # natnet: this PC's address on the tracker's network
     tip_body = 1                   # streamed rigid-body id (natnet, qtm: body index + 1; ndi: port handle order)
@@ -17,7 +18,7 @@
     base_markers_m = [[...], ...]  # the base body's markers in the robot's base frame, m (for registration)
     on_lost = "abort"              # "abort" | "hold": what a stale stream does to the run
     hold_timeout_s = 2.0           # hold: abort if the stream is not back within this time
-    lost_after_periods = 2.0       # stale after this many frame periods without a frame
+    lost_after_periods = 3.0       # stale after this many frame periods without a frame
     serial_port = "/dev/ttyUSB0"   # ndi: the Aurora / Polaris on USB serial
     tool_roms = []                 # ndi (Polaris): the tools' .rom files
     [devices.tracker.frame]        # optional fixed registration: a base-frame point p is seen at s R p + o
@@ -92,7 +93,7 @@ def parse_tracker_config(bench, entry) -> HostTrackerConfig:
 
     t = Table(bench.source, ("devices", entry.index, "tracker"), entry.tracker)
     server = _address(t, "server", "127.0.0.1")
-    command_port = t.integer("command_port", 1510, 1, 65535)
+    command_port = t.integer("command_port", 22223 if entry.driver == "qtm" else 1510, 1, 65535)
     data_port = t.integer("data_port", 1511, 1, 65535)
     local = _address(t, "local", "127.0.0.1")
     tip_body = t.integer("tip_body", 1, 1, 65535)
@@ -115,7 +116,7 @@ def parse_tracker_config(bench, entry) -> HostTrackerConfig:
             raise t.error("base_markers_m", f"{t.label}.base_markers_m: given without a base_body")
     on_lost = t.choice("on_lost", "abort", ON_LOST)
     hold = t.number("hold_timeout_s", 2.0, 0.0, 600.0)
-    lost_after = t.number("lost_after_periods", 2.0, 1.0, 100.0)
+    lost_after = t.number("lost_after_periods", 3.0, 1.0, 100.0)
     serial_port = t.text("serial_port", "") if "serial_port" in entry.tracker else ""
     t.read.add("serial_port")
     t.read.add("tool_roms")

@@ -169,7 +169,7 @@ class NatNetSource(TrackerSource):
                 markers.setdefault(m.model_id, []).append((m.marker_id, m.pos))
         self.frames += 1
         return Frame(arrival - latency, arrival, int(df.prefix.frame_number), bodies,
-                     {k: np.array([p for _, p in sorted(v)], float) for k, v in markers.items()})
+                     {k: np.array([p for _, p in sorted(v)], float) for k, v in markers.items()}, float(s.timestamp))
 
     def close(self) -> None:
         try:

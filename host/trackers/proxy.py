@@ -25,7 +25,7 @@ from host.devices.sensors import TrackerProxy
 from host.node import NodeEvent
 
 TIP, BASE = 0, 1
-LOG_COLUMNS = ["t_clock_s", "t_run_s", "arrival_clock_s", "latency_s", "frame", "body", "valid",
+LOG_COLUMNS = ["t_clock_s", "t_run_s", "arrival_clock_s", "latency_s", "frame", "tracker_time_s", "body", "valid",
                "x_tracker_m", "y_tracker_m", "z_tracker_m", "qx", "qy", "qz", "qw", "x_m", "y_m", "z_m"]
 
 
@@ -69,14 +69,14 @@ class HostTrackerProxy(TrackerProxy):
                 self.lost_since = now
                 self.state = "LOST"
                 events.append(NodeEvent(now, "tracker_lost", self.name, {
-                    "driver": self.config.driver, "last_frame_t": self.last_arrival_t,
+                    "driver": self.config.driver, "last_frame_clock_s": self.last_arrival_t,
                     "silent_for_s": round(silent, 6), "limit_s": round(self.lost_after_s, 6),
                     "period_s": self.config.period_s, "action": self.config.on_lost}))
             elif self.lost_since is not None and self.config.on_lost == "hold" and not self.hold_expired \
                     and now - self.lost_since > self.config.hold_timeout_s:
                 self.hold_expired = True
                 events.append(NodeEvent(now, "tracker_lost", self.name, {
-                    "driver": self.config.driver, "last_frame_t": self.last_arrival_t,
+                    "driver": self.config.driver, "last_frame_clock_s": self.last_arrival_t,
                     "silent_for_s": round(silent, 6), "limit_s": round(self.lost_after_s, 6),
                     "period_s": self.config.period_s, "action": "abort",
                     "detail": f"not back within hold_timeout_s {self.config.hold_timeout_s:g}"}))
@@ -146,7 +146,8 @@ class HostTrackerProxy(TrackerProxy):
         for body, b in sorted(fr.bodies.items()):
             p = self.to_base(b.position) if b.valid else np.full(3, math.nan)
             self._log.writerow([f"{fr.t:.6f}", f"{fr.t - self._t_run0:.6f}", f"{fr.arrival_t:.6f}",
-                                f"{fr.latency_s:.6f}", fr.number, body, int(b.valid),
+                                f"{fr.latency_s:.6f}", fr.number,
+                                "" if fr.tracker_t is None else f"{fr.tracker_t:.6f}", body, int(b.valid),
                                 *(f"{v:.7g}" for v in b.position), *(f"{v:.7g}" for v in b.quaternion),
                                 *(f"{v:.7g}" for v in p)])
 

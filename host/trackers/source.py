@@ -28,6 +28,7 @@ class Frame:
     number: int                           # the tracker's frame counter
     bodies: dict[int, BodySample] = field(default_factory=dict)
     markers: dict[int, np.ndarray] = field(default_factory=dict)   # body id -> (K, 3) labeled markers, m
+    tracker_t: float | None = None        # the tracker's own timestamp of the frame, s (its clock, not ours)
 
     @property
     def latency_s(self) -> float:

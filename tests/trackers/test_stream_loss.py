@@ -6,6 +6,8 @@ import pytest
 from trackerrun import bench_variant, read_csv, run_embedded, write_sequence
 
 PERIOD_S = 0.01          # the bench's tracker status_period_s (100 Hz)
+LATENCY_S = 0.004        # its simulated Motive latency: the last frame arrives this long after its exposure
+POLL_S = 0.002           # HostNode.spin_until services the bus (and the tracker) at least this often
 STOP_AT_S = 1.0
 HOLD = '[[steps]]\ntype = "hold"\nname = "wait"\nduration_s = 2.0\n'
 
@@ -27,7 +29,10 @@ def test_a_stopped_stream_aborts_the_run_within_three_periods(tmp_path):
     assert not result.ok and "tracker stream lost: tracker" in result.reason
     lost = _lost(events)
     assert len(lost) == 1 and lost[0]["device"] == "tracker" and lost[0]["action"] == "abort"
-    assert STOP_AT_S < lost[0]["t"] <= STOP_AT_S + 3 * PERIOD_S
+    # lost once 3 periods pass without a frame, seen at the node's next poll (every 2 ms at most)
+    assert lost[0]["limit_s"] == pytest.approx(3 * PERIOD_S)
+    assert 3 * PERIOD_S < lost[0]["silent_for_s"] <= 3 * PERIOD_S + POLL_S
+    assert STOP_AT_S < lost[0]["t"] <= STOP_AT_S + LATENCY_S + 3 * PERIOD_S + POLL_S
     assert summary["aborted_step"]["name"] == "wait"
     # the tracker log (same clock as frames.blf) ends at the stop: no frame exposed after it
     rows = read_csv(tmp_path / "run" / "tracker.csv")
@@ -42,7 +47,8 @@ def test_hold_rides_out_a_short_gap_and_aborts_after_hold_timeout(tmp_path):
     result, _, _, events = run_embedded(seq, tmp_path / "gap", faults=_stop(end_s=STOP_AT_S + 0.2))
     assert result.ok, result.reason
     lost, back = _lost(events), [e for e in events if e["type"] == "tracker_back"]
-    assert len(lost) == 1 and lost[0]["action"] == "hold" and lost[0]["t"] <= STOP_AT_S + 3 * PERIOD_S
+    assert len(lost) == 1 and lost[0]["action"] == "hold"
+    assert lost[0]["t"] <= STOP_AT_S + LATENCY_S + 3 * PERIOD_S + POLL_S
     assert len(back) == 1 and back[0]["t"] == pytest.approx(STOP_AT_S + 0.2, abs=3 * PERIOD_S)
     rows = read_csv(tmp_path / "gap" / "signals.csv")
     gap = [r for r in rows if STOP_AT_S + 0.05 < float(r["t_s"]) < STOP_AT_S + 0.15]

@@ -1,0 +1,105 @@
+"""Qualisys Track Manager's real-time protocol through qtm-rt, as a host-side tracker source.
+
+A worker thread runs an asyncio loop: ``qtm_rt.connect(server, port)`` (QTM's little-endian port, 22223 by
+default: the entry's ``command_port``), then ``stream_frames(components=["6d"])``.  Each packet's 6DOF bodies
+(numbered from 1 in QTM's 6DOF body order; position in mm, rotation as a 3 x 3 matrix) become a frame stamped
+with the host clock at arrival (QTM's own timestamp, microseconds, kept as ``tracker_t``).  A body QTM cannot
+track comes with NaN positions: an invalid body.  A lost connection ends the stream; the proxy's stale-stream
+supervision reports it.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+
+import numpy as np
+
+from host.trackers.source import BodySample, Frame, TrackerSource
+
+MM = 1e-3
+
+
+def quaternion_from_matrix(m) -> tuple[float, float, float, float]:
+    """(qx, qy, qz, qw) of a 3 x 3 rotation matrix (qw >= 0)."""
+    r = np.asarray(m, float).reshape(3, 3)
+    w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
+    x = math.copysign(math.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2.0, r[2, 1] - r[1, 2])
+    y = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2.0, r[0, 2] - r[2, 0])
+    z = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2.0, r[1, 0] - r[0, 1])
+    return (x, y, z, w)
+
+
+def frame_from_6d(bodies, number: int, timestamp_us: float | None, arrival_t: float) -> Frame:
+    """A :class:`Frame` from ``packet.get_6d()[1]``: ``[(position_mm, rotation), ...]``.  QTM sends the
+    rotation matrix column by column."""
+    out = {}
+    for i, (pos, rot) in enumerate(bodies):
+        p = np.array([pos[0], pos[1], pos[2]], float) * MM
+        m = np.array(list(rot[0]) if len(rot) == 1 else list(rot), float).reshape(3, 3, order="F")
+        valid = bool(np.all(np.isfinite(p)) and np.all(np.isfinite(m)))
+        out[i + 1] = BodySample(p if valid else np.full(3, np.nan),
+                                quaternion_from_matrix(m) if valid else (0.0, 0.0, 0.0, 1.0), valid)
+    return Frame(arrival_t, arrival_t, int(number), out, {}, None if timestamp_us is None else timestamp_us * 1e-6)
+
+
+class QtmSource(TrackerSource):
+    driver = "qtm"
+
+    def __init__(self, config, clock) -> None:
+        self.config, self.clock = config, clock
+        self._queue: deque = deque(maxlen=1000)
+        self._thread: threading.Thread | None = None
+        self._loop = None
+        self._stop = threading.Event()
+        self.error: str | None = None
+        self.frames = 0
+
+    def open(self, now: float) -> None:
+        self._thread = threading.Thread(target=self._run, name="vsbench-qtm", daemon=True)
+        self._thread.start()
+
+    def _on_packet(self, packet) -> None:
+        _, bodies = packet.get_6d()
+        self._queue.append(frame_from_6d(bodies, packet.framenumber, packet.timestamp, self.clock.now()))
+
+    def _run(self) -> None:
+        import asyncio
+
+        async def stream():
+            import qtm_rt
+
+            conn = await qtm_rt.connect(self.config.server, port=self.config.command_port)
+            if conn is None:
+                raise ConnectionError(f"QTM at {self.config.server}:{self.config.command_port} did not answer")
+            try:
+                await conn.stream_frames(components=["6d"], on_packet=self._on_packet)
+                while not self._stop.is_set():
+                    await asyncio.sleep(0.05)
+                await conn.stream_frames_stop()
+            finally:
+                conn.disconnect()
+
+        self._loop = asyncio.new_event_loop()
+        try:
+            self._loop.run_until_complete(stream())
+        except Exception as exc:  # noqa: BLE001 - refused or lost: kept; the proxy reports the silent stream
+            self.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            self._loop.close()
+
+    def poll(self, now: float) -> list[Frame]:
+        out = []
+        while self._queue:
+            out.append(self._queue.popleft())
+        self.frames += len(out)
+        return out
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+
+    def describe(self) -> dict:
+        return {"driver": self.driver, "server": f"{self.config.server}:{self.config.command_port}",
+                "frames": self.frames, "error": self.error}
