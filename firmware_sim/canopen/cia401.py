@@ -242,8 +242,7 @@ class Cia401Module(NodeApplication):
 
     def _run(self, t: float, dt: float) -> None:
         self._pending_t = None
-        self.node.tick(t, dt)
-        self._update_states()
+        self.node.tick(t, dt)                            # NMT state changes reach the channels by on_nmt_state
 
     def _update_states(self) -> None:
         """Every channel entry reports its module's NMT state in the project's state names."""

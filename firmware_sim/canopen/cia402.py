@@ -71,6 +71,7 @@ CW_NEW_SETPOINT, CW_RELATIVE, CW_FAULT_RESET, CW_HALT = 1 << 4, 1 << 6, 1 << 7, 
 # fault name (as the motor physics raises it) -> CiA 301/402 EMCY error code and error register bits
 EMCY_CODES = {"FOLLOWING_ERROR": (0x8611, 0x20), "OVER_CURRENT": (0x2310, ERROR_REGISTER_CURRENT),
               "POSITION_LIMIT": (0x8612, 0x20), "HEARTBEAT": (EMCY_HEARTBEAT, ERROR_REGISTER_COMMUNICATION)}
+PROCESS_OBJECTS = {0x6040, 0x607A, 0x60FF}    # written every cycle; any other write re-reads the drive's settings
 INT32 = (-(2 ** 31), 2 ** 31 - 1)
 INT16 = (-(2 ** 15), 2 ** 15 - 1)
 
@@ -165,6 +166,11 @@ class Cia402Drive(NodeApplication):
             self.model = dataclasses.replace(self.physics_model,
                                              acceleration_m_s2=max(co.value(0x6083), 1) / self.velocity_scale)
         self.mode_of_operation = co.value(0x6060)
+        self.following_window = co.value(0x6065)
+        self.following_time_s = co.value(0x6066) / 1000.0
+        self.position_window = co.value(0x6067)
+        self.position_window_time_s = co.value(0x6068) / 1000.0
+        self.quick_stop_option = co.value(0x605A)
 
     # -- object dictionary ---------------------------------------------------------------------
     def read_object(self, index: int, subindex: int):
@@ -205,7 +211,7 @@ class Cia402Drive(NodeApplication):
     def writes_done(self, t: float) -> None:
         """Act on an SDO write or a whole RPDO (controlword after the target it carries)."""
         writes, self._writes = self._writes, set()
-        if writes & {0x607D, 0x6081, 0x6083, 0x6060}:
+        if writes - PROCESS_OBJECTS:
             old_mode = self.mode_of_operation
             self._settings_from_od()
             if self.mode_of_operation != old_mode and self.ps == ENABLED:
@@ -258,7 +264,7 @@ class Cia402Drive(NodeApplication):
             if disable_voltage:
                 self.ps = SOD                                     # 12
                 self.safe_state()
-            elif enable and self.co.value(0x605A) in (5, 6, 7, 8):
+            elif enable and self.quick_stop_option in (5, 6, 7, 8):
                 self._enable()                                    # 16
 
     def _enable(self) -> None:
@@ -359,14 +365,14 @@ class Cia402Drive(NodeApplication):
         stopped = self.mode == DISABLE and not getattr(self, "stopping", False)
         if stopped and self.ps == FAULT_REACTION:
             self.ps = FAULT                                       # 14
-        elif stopped and self.ps == QUICK_STOP and self.co.value(0x605A) in (0, 1, 2, 3, 4):
+        elif stopped and self.ps == QUICK_STOP and self.quick_stop_option in (0, 1, 2, 3, 4):
             self.ps = SOD                                         # quick stop done, option 1..4: switch on disabled
 
     def _check_target_window(self, t: float) -> None:
         """Target reached (pp): the demand is at the target and the actual position is inside the position
         window 0x6067 (for the window time 0x6068, checked when the statusword is built)."""
         demand_done = getattr(self, "profile", self.target) == self.target
-        inside = abs(self.target - self.x) * self.counts_per_m <= self.co.value(0x6067)
+        inside = abs(self.target - self.x) * self.counts_per_m <= self.position_window
         if demand_done and inside:
             if self.target_reached_since is None:
                 self.target_reached_since = t
@@ -374,13 +380,13 @@ class Cia402Drive(NodeApplication):
             self.target_reached_since = None
 
     def _check_following_error(self, t: float) -> None:
-        window = self.co.value(0x6065)
+        window = self.following_window
         if window == 0xFFFFFFFF:
             return
         if abs(self.following_error) * self.counts_per_m > window:
             if self.fe_since is None:
                 self.fe_since = t
-            if t - self.fe_since >= self.co.value(0x6066) / 1000.0 - 1e-9:
+            if t - self.fe_since >= self.following_time_s - 1e-9:
                 self.raise_fault(t, "FOLLOWING_ERROR", value=self.following_error)
         else:
             self.fe_since = None
@@ -397,7 +403,7 @@ class Cia402Drive(NodeApplication):
                 if self.setpoint_ack:
                     sw |= SW_SETPOINT_ACK
                 if self.target_reached_since is not None and \
-                        self.co.now - self.target_reached_since >= self.co.value(0x6068) / 1000.0 - 1e-9:
+                        self.co.now - self.target_reached_since >= self.position_window_time_s - 1e-9:
                     sw |= SW_TARGET_REACHED
             else:
                 sw |= SW_SETPOINT_ACK                          # csp: the drive follows the target

@@ -225,3 +225,45 @@ def test_a_mapping_of_an_object_that_cannot_be_mapped_is_refused(make_rig):
     with pytest.raises(canopen.SdoAbortedError) as err:
         drive.sdo[0x1A00][1].raw = 0x10000020          # device type: not PDO-mappable
     assert err.value.code == 0x06040041
+
+
+def test_the_plant_sees_the_drive_move_its_slider_as_the_native_motor_firmware_does(make_rig):
+    """Same move, same limits: the CiA 402 drive (pp, 0x6081 = max_velocity, 0x6083 = the motor model's
+    acceleration) and the project's motor firmware (COMMAND position) put the plant's slider on the same path."""
+    from canopen_sim_benches import ROOT
+
+    from firmware_sim.canopen.testing import with_canopen
+    from firmware_sim.testing import EmbeddedRig
+    from protocol.bench_file import load_bench
+
+    target, steps = 0.004, 700
+    native = EmbeddedRig(with_canopen(load_bench(ROOT / "benches" / "yang-sma.toml"), {},
+                                      plant={"solver": "standin"}), seed=0)
+    try:
+        native.start()
+        native.command("motor", 0, mode=1, seq=1, position_setpoint=target)
+        motor = native.sim.devices["rod11"]
+        path_native = []
+        for _ in range(steps):
+            native.run(0.001)
+            path_native.append(motor.x)
+    finally:
+        native.close()
+    rig = make_rig(yang_canopen(cells=False))
+    rig.run(0.1)
+    drive = rig.add_node(1, EDS402)
+    fw = rig.sim.devices["rod11"]
+    drive.sdo[0x6060].raw = 1
+    drive.sdo[0x6081].raw = round(fw.power_on_config["max_velocity"] * COUNTS_PER_M)
+    drive.sdo[0x6083].raw = round(fw.physics_model.acceleration_m_s2 * COUNTS_PER_M)
+    enable(drive)
+    drive.sdo[0x607A].raw = round(target * COUNTS_PER_M)
+    drive.sdo[0x6040].raw = 0x1F
+    path_drive = []
+    for _ in range(steps):
+        rig.run(0.001)
+        path_drive.append(fw.x)
+    # the two commands reach their firmware one substep apart (COMMAND at the drain, SDO inside its wait)
+    best = min(max(abs(a - b) for a, b in zip(path_native[shift:], path_drive)) for shift in (0, 1, 2))
+    assert best < 5e-7, best                      # m; what remains is the plant's 5 ms solve grid phase
+    assert abs(path_drive[-1] - target) < 5e-6
