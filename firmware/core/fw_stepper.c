@@ -1,0 +1,234 @@
+/* Motor class as a stepper axis: open loop, the reported position is the step count issued.  Position
+   mode steps towards the target at the rate cap (min of the step-rate limit and max_velocity), velocity
+   mode at the commanded rate, stopping at the soft limits; a step count beyond a soft limit by
+   FW_LIMIT_MARGIN_NM latches POSITION_LIMIT.  Safe state: stepping stops, driver disabled. */
+#include <string.h>
+
+#include "bench_wire.h"
+#include "fw_class.h"
+#include "fw_f32.h"
+#include "fw_hal.h"
+
+#define DISABLE 0
+#define POSITION 1
+#define VELOCITY 2
+#define CURRENT 3
+#define FW_LIMIT_MARGIN_NM 500000l         /* hard-limit switch 0.5 mm beyond the soft limit (simulator's) */
+#define SUPPLY_RAW 2400u                    /* STATUS2.supply_voltage: 24.00 V, the stepper driver's supply */
+#define AT_TARGET_NM 20000l                 /* 2e-5 m */
+#define AT_SPEED_NM_S 100000l               /* 1e-4 m/s */
+
+static int32_t step_pm(const fw_device_t *d)
+{
+    int32_t s = d->desc->model[FW_M_STEP_PM];
+    return s > 0 ? s : 1;
+}
+
+static int32_t steps_to_nm(const fw_device_t *d, int32_t steps)
+{
+    return (int32_t)(((int64_t)steps * step_pm(d) + (steps >= 0 ? 500 : -500)) / 1000);
+}
+
+/* round(nm / step) */
+static int32_t nm_to_steps(const fw_device_t *d, int32_t nm)
+{
+    int64_t num = (int64_t)nm * 1000;
+    int64_t s = step_pm(d);
+    return (int32_t)(num >= 0 ? (num + s / 2) / s : -((-num + s / 2) / s));
+}
+
+static int decode(const uint8_t *data, uint8_t dlc, fw_command_t *cmd)
+{
+    struct bench_wire_motor0_command_t *c = &cmd->motor;
+    if (dlc != BENCH_WIRE_MOTOR0_COMMAND_LENGTH || bench_wire_motor0_command_unpack(c, data, dlc) != 0
+        || !bench_wire_motor0_command_mode_is_in_range(c->mode)) {
+        return -1;
+    }
+    switch (c->mode) {
+    case POSITION: return bench_wire_motor0_command_position_setpoint_is_in_range(c->position_setpoint) ? 0 : -1;
+    case VELOCITY: return bench_wire_motor0_command_velocity_setpoint_is_in_range(c->velocity_setpoint) ? 0 : -1;
+    case CURRENT: return bench_wire_motor0_command_current_setpoint_is_in_range(c->current_setpoint) ? 0 : -1;
+    default: return 0;
+    }
+}
+
+static int check(const fw_device_t *d, const fw_command_t *cmd, uint16_t *detail, uint32_t *value)
+{
+    const struct bench_wire_motor0_command_t *c = &cmd->motor;
+    if (c->mode == CURRENT) {
+        *detail = 0;                                  /* a stepper has no current mode */
+        *value = fw_fx_to_f32(CURRENT, 1);
+        return 1;
+    }
+    if (c->mode == POSITION) {
+        int32_t sp = c->position_setpoint * 100;      /* 1e-7 m -> nm */
+        if (fw_below(sp, fw_param(d, FW_P_MOTOR_POSITION_MIN))) {
+            *detail = fw_pid(d, FW_P_MOTOR_POSITION_MIN);
+            *value = fw_fx_to_f32(sp, 1000000000l);
+            return 1;
+        }
+        if (fw_above(sp, fw_param(d, FW_P_MOTOR_POSITION_MAX))) {
+            *detail = fw_pid(d, FW_P_MOTOR_POSITION_MAX);
+            *value = fw_fx_to_f32(sp, 1000000000l);
+            return 1;
+        }
+    } else if (c->mode == VELOCITY) {
+        int32_t v = c->velocity_setpoint * 100;       /* 1e-7 m/s -> nm/s */
+        if (fw_above(v < 0 ? -v : v, fw_param(d, FW_P_MOTOR_MAX_VELOCITY))) {
+            *detail = fw_pid(d, FW_P_MOTOR_MAX_VELOCITY);
+            *value = fw_fx_to_f32(v, 1000000000l);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static void apply(fw_device_t *d, const fw_command_t *cmd, uint32_t t)
+{
+    fw_stepper_t *s = &d->u.stepper;
+    const struct bench_wire_motor0_command_t *c = &cmd->motor;
+    (void)t;
+    s->seq = c->seq;
+    s->mode = c->mode;
+    s->stopping = 0;
+    s->target = c->mode == POSITION ? c->position_setpoint * 100 : (c->mode == VELOCITY ? c->velocity_setpoint * 100 : 0);
+    fw_hal_stepper_enable(d->index, s->mode != DISABLE);
+}
+
+static void init_physics(fw_device_t *d)
+{
+    memset(&d->u.stepper, 0, sizeof d->u.stepper);
+}
+
+static void reset_outputs(fw_device_t *d)
+{
+    fw_stepper_t *s = &d->u.stepper;
+    s->mode = DISABLE;
+    s->target = 0;
+    s->seq = 0;
+    s->saturated = 0;
+    s->at_limit = 0;
+    s->following_error_nm = 0;
+    s->frac_usteps = 0;
+    s->v_nm_s = 0;
+}
+
+static void safe_state(fw_device_t *d)
+{
+    d->u.stepper.mode = DISABLE;
+    d->u.stepper.stopping = 1;
+    fw_hal_stepper_enable(d->index, 0);
+}
+
+static void check_limits(fw_device_t *d, uint32_t t)
+{
+    int32_t pos = steps_to_nm(d, d->u.stepper.steps);
+    int32_t lo = fw_param(d, FW_P_MOTOR_POSITION_MIN), hi = fw_param(d, FW_P_MOTOR_POSITION_MAX);
+    if (pos > hi + FW_LIMIT_MARGIN_NM || pos < lo - FW_LIMIT_MARGIN_NM) {
+        fw_raise_fault(d, t, FW_FAULT_POSITION_LIMIT, fw_pid(d, pos > hi ? FW_P_MOTOR_POSITION_MAX : FW_P_MOTOR_POSITION_MIN),
+                       fw_fx_to_f32(pos, 1000000000l));
+    }
+}
+
+static void physics(fw_device_t *d, uint32_t t, uint32_t dt_us)
+{
+    fw_stepper_t *s = &d->u.stepper;
+    int32_t rate_cap_mhz, rate_mhz = 0, n, want = 0, pos;
+    int32_t lo = fw_param(d, FW_P_MOTOR_POSITION_MIN), hi = fw_param(d, FW_P_MOTOR_POSITION_MAX);
+    int64_t cap;
+    s->at_limit = 0;
+    s->v_nm_s = 0;
+    if (s->mode == DISABLE) {
+        s->frac_usteps = 0;
+        return;
+    }
+    /* rate cap in millisteps/s: min(step-rate limit, max_velocity / step) */
+    cap = (int64_t)fw_param(d, FW_P_MOTOR_MAX_VELOCITY) * 1000000 / step_pm(d);
+    if (cap > (int64_t)d->desc->model[FW_M_MAX_STEP_RATE_HZ] * 1000) {
+        cap = (int64_t)d->desc->model[FW_M_MAX_STEP_RATE_HZ] * 1000;
+    }
+    rate_cap_mhz = (int32_t)cap;
+    pos = steps_to_nm(d, s->steps);
+    if (s->mode == POSITION) {
+        want = nm_to_steps(d, s->target) - s->steps;
+        rate_mhz = want > 0 ? rate_cap_mhz : (want < 0 ? -rate_cap_mhz : 0);
+        s->following_error_nm = s->target - pos;
+    } else {
+        int64_t r = (int64_t)s->target * 1000000 / step_pm(d);
+        rate_mhz = (int32_t)(r > rate_cap_mhz ? rate_cap_mhz : (r < -rate_cap_mhz ? -rate_cap_mhz : r));
+        if ((pos >= hi && rate_mhz > 0) || (pos <= lo && rate_mhz < 0)) {
+            rate_mhz = 0;
+            s->at_limit = 1;
+        }
+    }
+    s->frac_usteps += (int32_t)((int64_t)rate_mhz * (int64_t)dt_us / 1000);
+    n = s->frac_usteps / 1000000l;               /* truncation towards zero */
+    if (s->mode == POSITION) {
+        int32_t aw = want < 0 ? -want : want;
+        n = fw_clip(n, -aw, aw);
+        if (n == want) {
+            s->frac_usteps = 0;
+        }
+    }
+    s->frac_usteps -= n * 1000000l;
+    if (n) {
+        s->steps += n;
+        fw_hal_stepper_step(d->index, n);
+    }
+    if (rate_mhz != 0 && (s->mode != POSITION || nm_to_steps(d, s->target) != s->steps || n != 0)) {
+        s->v_nm_s = (int32_t)((int64_t)rate_mhz * step_pm(d) / 1000000);
+    }
+    check_limits(d, t);
+}
+
+static void send_status(fw_device_t *d, uint32_t t)
+{
+    fw_stepper_t *s = &d->u.stepper;
+    struct bench_wire_motor0_status_t st;
+    struct bench_wire_motor0_status2_t st2;
+    uint8_t buf[8];
+    int32_t pos = steps_to_nm(d, s->steps), at;
+    (void)t;
+    st.position = fw_clip((pos >= 0 ? pos + 50 : pos - 50) / 100, FW_WIRE_MOTOR_STATUS_POSITION_MIN, FW_WIRE_MOTOR_STATUS_POSITION_MAX);
+    st.velocity = (int16_t)fw_clip(s->v_nm_s / 10000, FW_WIRE_MOTOR_STATUS_VELOCITY_MIN, FW_WIRE_MOTOR_STATUS_VELOCITY_MAX);
+    st.current = (int16_t)fw_clip(s->mode != DISABLE ? d->desc->model[FW_M_HOLDING_UA] / 1000 : 0,
+                                  FW_WIRE_MOTOR_STATUS_CURRENT_MIN, FW_WIRE_MOTOR_STATUS_CURRENT_MAX);
+    bench_wire_motor0_status_pack(buf, &st, sizeof buf);
+    fw_send(d, FW_FUNC_STATUS, buf, BENCH_WIRE_MOTOR0_STATUS_LENGTH);
+    if (s->mode == POSITION) {
+        int32_t e = s->target - pos;
+        at = (e < 0 ? -e : e) < AT_TARGET_NM && (s->v_nm_s < 0 ? -s->v_nm_s : s->v_nm_s) < AT_SPEED_NM_S;
+    } else if (s->mode == VELOCITY) {
+        int32_t e = s->target - s->v_nm_s;
+        at = (e < 0 ? -e : e) < AT_SPEED_NM_S;
+    } else {
+        at = s->mode == DISABLE && s->v_nm_s == 0;
+    }
+    st2.mode = s->mode;
+    st2.enabled = s->mode != DISABLE;
+    st2.at_target = (uint8_t)at;
+    st2.limit = s->at_limit;
+    st2.saturated = s->saturated;
+    st2.following_error = (int16_t)fw_clip(s->following_error_nm / 1000, FW_WIRE_MOTOR_STATUS2_FOLLOWING_ERROR_MIN,
+                                           FW_WIRE_MOTOR_STATUS2_FOLLOWING_ERROR_MAX);
+    st2.supply_voltage = SUPPLY_RAW;
+    st2.seq = s->seq;
+    bench_wire_motor0_status2_pack(buf, &st2, sizeof buf);
+    fw_send(d, FW_FUNC_STATUS2, buf, BENCH_WIRE_MOTOR0_STATUS2_LENGTH);
+}
+
+static int accepts(const fw_device_t *d, uint8_t index, uint32_t bits)
+{
+    if (index == FW_P_MOTOR_POSITION_MIN) {
+        return fw_f32_cmp(bits, d->cfg[FW_P_MOTOR_POSITION_MAX]) < 0;
+    }
+    if (index == FW_P_MOTOR_POSITION_MAX) {
+        return fw_f32_cmp(bits, d->cfg[FW_P_MOTOR_POSITION_MIN]) > 0;
+    }
+    return 1;
+}
+
+const FW_ROM fw_class_ops_t fw_ops_motor = {
+    &fw_class_motor, 1, decode, check, apply, init_physics, reset_outputs, safe_state, physics, send_status,
+    0, accepts,
+};
