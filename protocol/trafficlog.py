@@ -4,11 +4,12 @@
         log.write(msg)
     for msg, frame, error in decode_log("run/frames.blf"):   # frame or ProtocolError per message
         ...
+    decode_log(path, canopen=CanopenDecoder(bench))         # CANopen frames named too (protocol.canopen_decode)
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import can
 
@@ -47,7 +48,7 @@ class FrameLog:
             self.closed = True
             self._writer.stop()   # flushes and closes (BLF writes its header with the frame count)
 
-    def __enter__(self) -> "FrameLog":
+    def __enter__(self) -> FrameLog:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -66,8 +67,10 @@ def read_log(path: str | Path) -> Iterator[can.Message]:
         raise LogFormatError(f"{p}: unreadable log: {exc}") from None
 
 
-def decode_log(path: str | Path, codec: Codec | None = None) -> Iterator[tuple[can.Message, Frame | None,
-                                                                              ProtocolError | None]]:
+def decode_log(path: str | Path, codec: Codec | None = None, canopen=None) -> Iterator[
+        tuple[can.Message, Frame | None, ProtocolError | None]]:
+    """Every message with its decoded frame or the error.  ``canopen`` (a ``CanopenDecoder``) names the
+    CANopen frames the project's codec does not know (device_class "canopen")."""
     codec = codec or get_codec()
     for msg in read_log(path):
         if msg.is_error_frame:
@@ -76,11 +79,16 @@ def decode_log(path: str | Path, codec: Codec | None = None) -> Iterator[tuple[c
         try:
             yield msg, codec.decode(msg), None
         except ProtocolError as exc:
-            yield msg, None, exc
+            frame = canopen.decode(msg) if canopen is not None and not codec.knows(msg.arbitration_id) else None
+            yield (msg, frame, None) if frame is not None else (msg, None, exc)
 
 
 def format_frame(frame: Frame, spec=None) -> str:
     """One line: ``MOTOR2_STATUS position=0.0123 m velocity=0 m/s ...`` with enum names where defined."""
+    if frame.device_class == "canopen":
+        from protocol.canopen_decode import format_canopen
+
+        return format_canopen(frame)
     codec = get_codec()
     msg = codec.db.get_message_by_name(frame.name)
     parts = []

@@ -39,7 +39,8 @@ class SdoWrite:
     what: str
 
     def __str__(self) -> str:
-        return f"0x{self.index:04X}:{self.subindex:<2} = {self.value:<12} {self.what}"
+        value = f"0x{self.value:08X}" if self.index < 0x2000 and self.value > 0xFFFF else str(self.value)
+        return f"0x{self.index:04X}:{self.subindex:<2} = {value:<12} {self.what}"
 
 
 def _param(entry, spec, name: str) -> float:
@@ -112,6 +113,12 @@ def module_writes(entries, bench) -> list[SdoWrite]:
     for e in entries:
         pdos.update(module_pdos(e.canopen.channels))
     writes = _heartbeat_writes(cfg, bench.host_node_id)
+    for n in range(1, 5):                  # TPDOs no channel of the bench uses stay off the bus
+        name = f"TPDO{n}"
+        comm, _ = pdo_indices(name)
+        if name not in pdos and od_variable(od, comm, 1) is not None:
+            cob = ids.node_cobids(cfg.node_id, [name])[name]
+            writes.append(SdoWrite(comm, 1, cob | PDO_DISABLED, f"{name} unused: disabled"))
     for name in sorted(pdos, key=lambda n: (n[0] != "T", n)):
         cob = ids.node_cobids(cfg.node_id, [name])[name]
         writes += _pdo_writes(od, name, pdos[name], cob, TX_EVENT, event if name.startswith("T") else None)
