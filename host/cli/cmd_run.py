@@ -31,6 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-devices", type=float, default=None, metavar="S",
                         help="on a bus: wait up to S s for every device's first heartbeat before arming, for devices "
                              "powered up with the host (default: 5 heartbeat periods, at least 1 s)")
+    parser.add_argument("--view", action="store_true", help="serve the live page beside the run (host.view)")
+    parser.add_argument("--view-host", default="127.0.0.1", help="address the page binds (default 127.0.0.1)")
+    parser.add_argument("--view-port", type=int, default=8765, help="port of the page (0: any free port)")
+    parser.add_argument("--view-speed", type=float, default=1.0, metavar="X",
+                        help="embedded run with --view: simulated time at most X times wall time (default 1: real "
+                             "time; 0: as fast as it goes); data and metrics are those of the unpaced run")
 
 
 def _error(text: str) -> int:
@@ -60,6 +66,9 @@ def run(args: argparse.Namespace) -> int:
         return _error("--channel needs --interface")
     if args.wait_devices is not None and not 0.0 < args.wait_devices <= 600.0:
         return _error(f"--wait-devices {args.wait_devices:g}: must be in (0, 600] s")
+    if args.view and not (0 <= args.view_port <= 65535 and 0.0 <= args.view_speed <= 1000.0):
+        return _error(f"--view-port {args.view_port} must be in [0, 65535] and --view-speed {args.view_speed:g} "
+                      "in [0, 1000]")
     try:
         sequence, bench = load_sequence(args.sequence, bench_path=args.bench)
     except FileError as exc:
@@ -121,6 +130,15 @@ def run(args: argparse.Namespace) -> int:
     progress = _Progress(enabled=not args.quiet and sys.stdout.isatty())
     runner = Runner(bench, sequence, node, rundir, operator, progress=progress.update, mode=mode,
                     device_wait_s=args.wait_devices)
+    view = None
+    if args.view:
+        from host.view.attach import ViewStartError, start_run_view
+        try:
+            view = start_run_view(runner, sim=sim, host=args.view_host, port=args.view_port, speed=args.view_speed)
+        except ViewStartError as exc:
+            node.close()
+            return _error(str(exc))
+        print(view.banner, flush=True)
 
     def on_signal(signum, _frame):
         runner.request_stop("SIGINT" if signum == signal.SIGINT else "SIGTERM")
@@ -132,6 +150,8 @@ def run(args: argparse.Namespace) -> int:
         for s, h in old.items():
             signal.signal(s, h)
         progress.close()
+        if view is not None:
+            view.close()
         node.close()
         if sim is not None:
             try:

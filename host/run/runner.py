@@ -89,6 +89,7 @@ class Runner:
         self.leaf_total = _count_leaves(sequence.steps)
         self.leaf_done = 0
         self.progress_label = ""
+        self.view = None        # optional observer called once per cycle and after the safe stop (host.view)
 
     # -- public ------------------------------------------------------------------------------
     def request_stop(self, reason: str) -> None:
@@ -242,6 +243,8 @@ class Runner:
         self.rundir.signals.write(self.rel(t), values)
         if self.progress is not None:
             self.progress(self.leaf_done, self.leaf_total, self.progress_label)
+        if self.view is not None:
+            self.view(self)
 
     def log_node_events(self, arming: bool = False) -> None:
         """Write every pending node event to events.jsonl, then abort on the first that calls for it
@@ -307,6 +310,8 @@ class Runner:
             self.event("safe_error", error=str(exc))
         self.stopped = {p.name: p.state for p in node.proxies.values()}
         self.event("stopped", devices=self.stopped)
+        if self.view is not None:
+            self.view(self)
 
     def finish(self, aborted: bool, reason: str, step) -> dict:
         t_end = self.rel()
