@@ -94,6 +94,13 @@ def test_csp_takes_the_target_at_each_sync_and_sends_the_remapped_tpdo_after_it(
     rig = make_rig(yang_canopen(cells=False))
     rig.run(0.1)
     drive = rig.add_node(1, EDS402)
+    rig.nmt(NMT_START, 1)                               # first the EDS default: statusword, position; 10 ms timer
+    t = rig.t
+    rig.run(0.05)
+    default = rig.of(0x181, since=t)
+    assert 4 <= len(default) <= 6
+    assert state_of(struct.unpack("<Hi", bytes(default[-1].data))[0]) == "SWITCH ON DISABLED"
+    rig.nmt(NMT_PREOP, 1)
     drive.sdo[0x6060].raw = 8
     _remap_tpdo1_position_then_statusword_on_sync(drive)
     enable(drive)
@@ -267,3 +274,25 @@ def test_the_plant_sees_the_drive_move_its_slider_as_the_native_motor_firmware_d
     best = min(max(abs(a - b) for a, b in zip(path_native[shift:], path_drive)) for shift in (0, 1, 2))
     assert best < 5e-7, best                      # m; what remains is the plant's 5 ms solve grid phase
     assert abs(path_drive[-1] - target) < 5e-6
+
+
+def test_a_stalled_motor_at_its_current_limit_faults_with_emcy_2310(make_rig):
+    rig = make_rig(yang_canopen(cells=False, robot=False))
+    rig.run(0.1)
+    drive = rig.add_node(3, EDS402)
+    fw = rig.sim.devices["rod13"]
+    fw.external_force_n = -400.0                        # a load the RE25 cannot lift through the screw
+    drive.sdo[0x6065].raw = 0xFFFFFFFF                  # following error monitoring off (it would trip first)
+    drive.sdo[0x6060].raw = 1
+    enable(drive)
+    drive.sdo[0x607A].raw = round(0.005 * COUNTS_PER_M)
+    drive.sdo[0x6040].raw = 0x1F
+    drive.sdo[0x6040].raw = 0x0F
+    start = rig.t
+    rig.run(0.8)
+    assert emcy_codes(rig, 3) == [] and fw.saturated, "at the limit, not yet tripped"
+    rig.run(0.4)
+    (t_emcy, code, register), = emcy_codes(rig, 3)
+    assert code == 0x2310 and register & 0x02, "over-current, error register current bit"
+    assert 0.95 < t_emcy - start < 1.05
+    assert state_of(drive.sdo[0x6041].raw) == "FAULT" and abs(fw.measured_current()) < 1e-6
