@@ -1,0 +1,280 @@
+"""Calibration across recorded runs: least-squares fit of robot-model parameters (``preset.<parameter>``
+targets, with bounds) to what the runs measured, every residual evaluation spread over Dask workers (one
+task per run).
+
+    [fit]
+    name = "isbister-modulus"
+    campaign = "../../campaigns/tension-step-grid"   # the completed runs of a campaign directory, or
+    runs = ["../runs/a", "../runs/b*"]              # run directories (globs), relative to this file
+    bench = "../benches/isbister-endoscope.toml"    # the bench of plain run directories (campaign runs carry theirs)
+    where = { "preset.youngs_modulus" = 1.5e11 }    # optional: only the campaign runs with these axis values
+    measurement = "tip_pose"
+
+    [[fit.parameter]]
+    target = "preset.youngs_modulus"
+    initial = 2.0e11
+    lower = 1.0e11
+    upper = 3.0e11
+
+Measurement ``tip_pose`` (tendon robots, ``models.tendon``): for every ``measure_pose`` step of a run, the
+tip the model predicts at the whole tensions the load cells read over that step's averaging window, with the
+step's tip load, minus the tip the tracker measured, in mm.  Whole tensions come from the raw counts less the
+cell's no-load zero (``[devices.model] zero_offset_counts`` of a simulated cell, else ``[devices.params]
+offset``), times its scale: a tare would hide the tension the rod's sag puts on the upper tendon at rest.  A run recorded by a campaign keeps its own
+preset overrides; the fitted parameters replace those of the same name.  The uncertainty is the standard
+error from the Jacobian at the optimum: cov = s^2 (J^T J)^-1, s^2 = sum(r^2) / (m - n).
+"""
+from __future__ import annotations
+
+import csv
+import functools
+import glob
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from protocol.tomlfile import FileError, TomlFile
+
+MEASUREMENTS = ("tip_pose",)
+_FIT_KEYS = ("name", "campaign", "runs", "bench", "where", "measurement", "parameter")
+_PARAM_KEYS = ("target", "initial", "lower", "upper")
+
+
+@dataclass(frozen=True)
+class FitParameter:
+    target: str
+    name: str          # the preset parameter
+    initial: float
+    lower: float
+    upper: float
+
+
+@dataclass
+class FitSpec:
+    name: str
+    path: str
+    measurement: str
+    parameters: tuple
+    runs: list          # [{"dir", "bench_toml", "preset": {module, name, overrides} | None}]
+
+
+def _num(doc, kp, v, what) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise doc.error(kp, f"{what}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def load_fit(path: str | Path) -> FitSpec:
+    """Parse and check a fit file and the runs it names; FileError ``path:line: ...``."""
+    from protocol.bench_file import parse_bench
+
+    from host.campaign import presets
+    from host.campaign.worker import BENCH_FILE, POINT_FILE
+
+    doc = TomlFile.load(path)
+    for k in doc.data:
+        if k != "fit":
+            raise doc.error((k,), f"unknown section {k!r} (a fit file holds one [fit] table)")
+    f = doc.data.get("fit")
+    if not isinstance(f, dict):
+        raise FileError(doc.path, 1, "missing [fit] table")
+    for k in f:
+        if k not in _FIT_KEYS:
+            raise doc.error(("fit", k), f"fit: unknown key {k!r} (known: {', '.join(_FIT_KEYS)})")
+    name = f.get("name")
+    if not isinstance(name, str) or not name or "/" in name:
+        raise doc.error(("fit", "name") if "name" in f else ("fit",), f"fit.name: expected a name, got {name!r}")
+    measurement = f.get("measurement", "tip_pose")
+    if measurement not in MEASUREMENTS:
+        raise doc.error(("fit", "measurement"), f"fit.measurement: {measurement!r} is not one of {', '.join(MEASUREMENTS)}")
+    here = Path(doc.path).parent
+    dirs: list[Path] = []
+    if ("campaign" in f) == ("runs" in f):
+        raise doc.error(("fit",), "fit: give exactly one of campaign (a campaign directory) or runs (run directories)")
+    where = f.get("where", {})
+    if not isinstance(where, dict):
+        raise doc.error(("fit", "where"), "fit.where: expected a table of target = value")
+    if "campaign" in f:
+        cdir = here / str(f["campaign"])
+        meta_path = cdir / "campaign.json"
+        if not meta_path.is_file():
+            raise doc.error(("fit", "campaign"), f"fit.campaign: {meta_path} not found (not a campaign directory)")
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        for run in meta.get("runs", []):
+            if all(run["axes"].get(t) == v for t, v in where.items()) and (cdir / "runs" / run["key"]).is_dir():
+                dirs.append(cdir / "runs" / run["key"])
+        if where and not dirs:
+            raise doc.error(("fit", "where"), f"fit.where: no completed run of {cdir} has {where}")
+    else:
+        if where:
+            raise doc.error(("fit", "where"), "fit.where: selects among a campaign's runs; not with runs")
+        raw = f["runs"]
+        if not isinstance(raw, list) or not raw or not all(isinstance(r, str) for r in raw):
+            raise doc.error(("fit", "runs"), "fit.runs: expected a non-empty list of run directories")
+        for r in raw:
+            hits = sorted(glob.glob(str(here / r)))
+            if not hits:
+                raise doc.error(("fit", "runs"), f"fit.runs: {here / r} matches no directory")
+            dirs += [Path(h) for h in hits]
+    if not dirs:
+        raise doc.error(("fit",), "fit: no run directories to fit")
+    bench_file = None
+    if "bench" in f:
+        bench_file = here / str(f["bench"])
+        if not bench_file.is_file():
+            raise doc.error(("fit", "bench"), f"fit.bench: {bench_file} not found")
+    runs = []
+    base = None
+    for d in dirs:
+        if not (d / "summary.json").is_file():
+            raise doc.error(("fit", "campaign" if "campaign" in f else "runs"), f"fit: {d} has no summary.json "
+                                                                                f"(not a finished run)")
+        bt = d / BENCH_FILE if (d / BENCH_FILE).is_file() else bench_file
+        if bt is None:
+            raise doc.error(("fit",), f"fit: {d} does not carry its bench (not a campaign run); give fit.bench")
+        bench = parse_bench(TomlFile.load(bt))
+        pb = presets.base_preset(bench)
+        if pb is None or bench.robot != "tendon":
+            raise doc.error(("fit", "measurement"), f"fit.measurement {measurement}: run {d} is a {bench.robot!r} "
+                                                    f"robot; tip_pose fits tendon robots (models.tendon)")
+        point = json.loads((d / POINT_FILE).read_text(encoding="utf-8")) if (d / POINT_FILE).is_file() else {}
+        overrides = (point.get("preset") or {}).get("overrides", {})
+        if base is None:
+            base = pb
+        runs.append({"dir": str(d), "module": pb[0], "name": pb[1], "overrides": overrides})
+    params = []
+    known = presets.parameters(*base)
+    raw_params = f.get("parameter")
+    if not isinstance(raw_params, list) or not raw_params:
+        raise doc.error(("fit",), "fit: needs at least one [[fit.parameter]] (target, initial, lower, upper)")
+    for i, p in enumerate(raw_params):
+        kp = ("fit", "parameter", i)
+        for k in p:
+            if k not in _PARAM_KEYS:
+                raise doc.error((*kp, k), f"fit.parameter[{i}]: unknown key {k!r} (known: {', '.join(_PARAM_KEYS)})")
+        t = p.get("target")
+        if not isinstance(t, str) or not t.startswith("preset.") or t[len("preset."):] not in known:
+            import difflib
+            near = difflib.get_close_matches(str(t), [f"preset.{k}" for k in known], n=3, cutoff=0.5)
+            raise doc.error((*kp, "target") if "target" in p else kp,
+                            f"fit.parameter[{i}]: target {t!r} is not a model parameter of preset {base[1]!r}"
+                            + (f" (nearest: {', '.join(near)})" if near else " (preset.<parameter>)"))
+        vals = {}
+        for k in ("initial", "lower", "upper"):
+            if k not in p:
+                raise doc.error(kp, f"fit.parameter[{i}]: missing {k}")
+            vals[k] = _num(doc, (*kp, k), p[k], f"fit.parameter[{i}].{k}")
+        if not vals["lower"] < vals["initial"] < vals["upper"]:
+            raise doc.error((*kp, "initial"), f"fit.parameter[{i}]: needs lower < initial < upper, got "
+                                              f"{vals['lower']:g}, {vals['initial']:g}, {vals['upper']:g}")
+        if vals["initial"] == 0:
+            raise doc.error((*kp, "initial"), f"fit.parameter[{i}]: initial must be non-zero (it scales the fit)")
+        params.append(FitParameter(t, t[len("preset."):], **vals))
+    return FitSpec(name, doc.path, measurement, tuple(params), runs)
+
+
+def pose_observations(run_dir: str | Path) -> list[dict]:
+    """Each measure_pose of a run: {"step", "tip_m", "tensions_n" (tension:1..N over its window), "load_n"}."""
+    run_dir = Path(run_dir)
+    s = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    poses = {(p.get("label"), p.get("name")): p for p in (s.get("metrics") or {}).get("poses", [])}
+    steps = [st for st in s.get("steps", []) if st.get("type") == "measure_pose" and st.get("result")]
+    if not steps:
+        return []
+    with open(run_dir / "signals.csv", newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        rows = [r for r in reader]
+    bench_file = run_dir / "campaign_bench.toml"
+    cells = {}       # tendon index -> (raw-counts column, zero counts, N per count)
+    if bench_file.is_file():
+        from protocol.bench_file import load_bench
+        from protocol.spec import load_spec
+
+        spec = load_spec()
+        for d in load_bench(bench_file).devices:
+            if d.device_class == "loadcell" and d.role.startswith("tension:"):
+                params = spec.classes["loadcell"].params
+                scale = float(d.params.get("scale", params["scale"].default))
+                zero = float(d.model.get("zero_offset_counts", d.params.get("offset", params["offset"].default)))
+                cells[int(d.role.split(":", 1)[1])] = (header.index(f"{d.name}.raw_counts[count]"), zero, scale)
+    t = [float(r[0]) for r in rows]
+
+    def mean(col: int, a: float, b: float) -> float:
+        vals = [float(rows[i][col]) for i, ti in enumerate(t) if a <= ti <= b and rows[i][col] not in ("", "nan")]
+        return sum(vals) / len(vals) if vals else math.nan
+
+    out = []
+    for st in steps:
+        a, b = float(st["t_start_s"]), float(st["t_end_s"])
+        tensions = [max(0.0, (mean(col, a, b) - zero) * scale) for _, (col, zero, scale) in sorted(cells.items())]
+        pose = poses.get((st.get("label"), st.get("name")), {})
+        out.append({"step": st.get("name"), "tip_m": list(st["result"]["tip_m"]), "tensions_n": tensions,
+                    "load_n": list(pose.get("load_n", [0.0, 0.0, 0.0]))})
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _solver(module: str, name: str, overrides_json: str):
+    from models.tendon import WarmTendonSolver
+
+    from host.campaign import presets
+    return WarmTendonSolver(presets.build(module, name, json.loads(overrides_json)))
+
+
+def run_residuals(run: dict, observations: list[dict], values: dict) -> list[float]:
+    """Model minus measured tip (mm, x y z per pose) of one run with the parameters ``values``."""
+    overrides = {**run["overrides"], **values}
+    solver = _solver(run["module"], run["name"], json.dumps(overrides, sort_keys=True))
+    out = []
+    for ob in observations:
+        sol = solver.solve(ob["tensions_n"], tuple(ob["load_n"]))
+        tip = sol.tip_position
+        out += [1e3 * (float(tip[i]) - float(ob["tip_m"][i])) for i in range(3)]
+    return out
+
+
+def fit(spec: FitSpec, client) -> dict:
+    """Least squares over every run (residual evaluations mapped over ``client``'s workers)."""
+    import numpy as np
+    from scipy.optimize import least_squares
+
+    obs = [pose_observations(r["dir"]) for r in spec.runs]
+    if not any(obs):
+        raise ValueError("no run has a measure_pose step to fit")
+    runs_f = client.scatter(spec.runs, broadcast=True)
+    obs_f = client.scatter(obs, broadcast=True)
+    scale = np.array([p.initial for p in spec.parameters])
+    evaluations = [0]
+    per_run: list = []
+
+    def residuals(x):
+        values = {p.name: float(v) for p, v in zip(spec.parameters, x * scale)}
+        futs = client.map(run_residuals, runs_f, obs_f, [values] * len(spec.runs), pure=False)
+        parts = client.gather(futs)
+        evaluations[0] += 1
+        per_run[:] = parts
+        return np.concatenate([np.asarray(p, float) for p in parts])
+
+    lo = np.array([p.lower for p in spec.parameters]) / scale
+    hi = np.array([p.upper for p in spec.parameters]) / scale
+    res = least_squares(residuals, np.ones(len(scale)), bounds=(lo, hi), x_scale="jac", diff_step=1e-4)
+    m, n = res.fun.size, res.x.size
+    dof = max(1, m - n)
+    s2 = float(res.fun @ res.fun) / dof
+    try:
+        cov = s2 * np.linalg.inv(res.jac.T @ res.jac)
+        std = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * scale
+    except np.linalg.LinAlgError:
+        std = np.full(n, math.inf)
+    residuals(res.x)    # per_run at the optimum
+    return {"name": spec.name, "file": spec.path, "measurement": spec.measurement, "success": bool(res.success),
+            "message": str(res.message), "evaluations": evaluations[0], "residuals": int(m),
+            "rms_mm": float(math.sqrt(float(res.fun @ res.fun) / m)),
+            "parameters": [{"target": p.target, "initial": p.initial, "lower": p.lower, "upper": p.upper,
+                            "value": float(v), "std": float(sd)}
+                           for p, v, sd in zip(spec.parameters, res.x * scale, std)],
+            "runs": [{"dir": r["dir"], "poses": len(o), "rms_mm": float(math.sqrt(np.mean(np.square(pr))))
+                      if len(pr) else None, "residuals_mm": [float(v) for v in pr]}
+                     for r, o, pr in zip(spec.runs, obs, per_run)]}
