@@ -27,6 +27,7 @@ import can
 import numpy as np
 
 from protocol.codec import Codec, Frame
+from protocol.packing import MessagePacker
 from protocol.spec import DeviceSpec
 
 BOOT_TIME_S = 0.05          # assumed: firmware start-up time before PREOP (typical small MCU with CAN init)
@@ -277,6 +278,23 @@ class Firmware:
     def physics(self, t: float, dt: float) -> None:
         """Hook: advance the device's physics by ``dt`` to ``t``; raise faults it detects."""
 
+    def next_wake(self, t: float) -> float:
+        """After a tick at ``t``: the earliest simulated time at which :meth:`tick` can act again (finish
+        booting, physics, watchdog, STATUS, HEARTBEAT), provided nothing reaches the device meanwhile.  The
+        simulator skips the substeps before it and asks again after every frame or fault event addressed to
+        the device.  Waking early is always safe (a tick with nothing due does nothing)."""
+        if self.state == self.S["BOOT"]:
+            return self.boot_t + BOOT_TIME_S
+        due = min(self.next_status_t, self.next_hb_t, self.physics_wake(t))
+        if self.state == self.S["OPERATIONAL"]:
+            due = min(due, self.last_host_t + self.config["watchdog_timeout"])
+        return due
+
+    def physics_wake(self, t: float) -> float:
+        """Hook: the next time :meth:`physics` changes anything if nothing reaches the device (``t``: it acts
+        on every substep; ``math.inf``: it stays as it is until a command, a fault or a reboot)."""
+        return t
+
     def send_status(self, t: float) -> None:
         """Hook: queue STATUS (and STATUS2)."""
 
@@ -289,27 +307,37 @@ class Firmware:
     def _queue(self, t: float, kind: str, **signals) -> None:
         """Encode (values clipped to the message's range: a real sensor saturates at its wire range)."""
         limits = self._limits.get(kind)
+        finite = True
         if limits is not None:
             for k, v in signals.items():
-                lo, hi = limits[k]
-                if isinstance(v, float) and math.isfinite(v):
-                    if lo is not None and v < lo:
-                        signals[k] = lo
-                    elif hi is not None and v > hi:
-                        signals[k] = hi
+                if isinstance(v, float):
+                    if math.isfinite(v):
+                        lo, hi = limits[k]
+                        if lo is not None and v < lo:
+                            signals[k] = lo
+                        elif hi is not None and v > hi:
+                            signals[k] = hi
+                    elif not (kind == "EMCY" and k == "value"):
+                        finite = False
+        else:
+            finite = not any(isinstance(v, float) and not math.isfinite(v) for k, v in signals.items()
+                             if not (kind == "EMCY" and k == "value"))
         fast = self._fast.get(kind)
         if fast is None:
             msg = self.codec.encode(self.device_class, kind, self.node, **signals)
             # after the first full encode (every check of the codec), frames of this kind go through the
             # same DBC message directly; values are already clipped to the message's range above
-            self._fast[kind] = (self.codec.dbc_message(self.device_class, kind, self.node), msg.arbitration_id)
+            message = self.codec.dbc_message(self.device_class, kind, self.node)
+            self._fast[kind] = (self.codec.packer(self.device_class, kind, self.node) or message, msg.arbitration_id)
         else:
-            message, frame_id = fast
-            if any(isinstance(v, float) and not math.isfinite(v) for k, v in signals.items()
-                   if not (kind == "EMCY" and k == "value")):
+            packer, frame_id = fast
+            if not finite:
                 msg = self.codec.encode(self.device_class, kind, self.node, **signals)   # raises ProtocolError
-            msg = can.Message(arbitration_id=frame_id, data=message.encode(signals, scaling=True, strict=False),
-                              is_extended_id=False)
+            if isinstance(packer, MessagePacker):
+                data = packer.encode(signals)
+            else:
+                data = packer.encode(signals, scaling=True, strict=False)
+            msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
         msg.timestamp = t
         self.outbox.append(msg)
 

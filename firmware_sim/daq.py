@@ -5,6 +5,7 @@ converter over +/- ``input_range``.  ``ao_v`` (4,) are the outputs in force; saf
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,6 +52,9 @@ class DaqFirmware(Firmware):
         for i in range(4):
             v, _ = self.saturate(float(s[f"ao{i}"]), self.config["input_range"])
             self.ao_v[i] = v
+
+    def physics_wake(self, t: float) -> float:
+        return math.inf                    # no dynamics: inputs are read when STATUS is due
 
     def readings(self) -> np.ndarray:
         rng = self.config["input_range"]

@@ -78,6 +78,9 @@ class LoadCellFirmware(Firmware):
             self._sample(self.next_sample_t)
             self.next_sample_t += period
 
+    def physics_wake(self, t: float) -> float:
+        return self.next_sample_t          # the ADC acts only at its sample instants
+
     def _mean_raw(self, n: int) -> float:
         if not self.samples:
             return self.config["offset"]

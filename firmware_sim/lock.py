@@ -4,6 +4,7 @@ angles; ``locked`` once at the locked angle.  If a commanded move has not finish
 Safe state: holds its position (the servo is unpowered in place)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from firmware_sim.base import Firmware
@@ -64,6 +65,10 @@ class LockFirmware(Firmware):
         self.position_rad += max(-speed * dt, min(speed * dt, err))
         if self.move_started is not None and t - self.move_started > self.config["lock_timeout"] and self.moving:
             self.raise_fault(t, "LOCK_TIMEOUT", detail=self.pid("lock_timeout"), value=self.position_rad)
+
+    def physics_wake(self, t: float) -> float:
+        # at rest (not moving, no move timed): physics changes nothing until a command or a fault
+        return math.inf if not self.moving and self.move_started is None else t
 
     def send_status(self, t: float) -> None:
         self._queue(t, "STATUS", position=self.position_rad, locked=int(self.locked), moving=int(self.moving),

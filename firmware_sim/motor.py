@@ -209,6 +209,13 @@ class DcMotorFirmware(_MotorBase):
     def supply_voltage(self) -> float:
         return self.model.supply_voltage_v
 
+    def physics_wake(self, t: float) -> float:
+        """``inf`` once disabled and at rest (physics would only write the same zeros again)."""
+        idle = (self.mode == DISABLE and not self.stopping and self.omega == 0.0 and self.i == 0.0
+                and self.integral == 0.0 and self.v == 0.0 and self.profile == self.x and self.profile_v == 0.0
+                and not self.at_limit and self.following_error == 0.0)
+        return math.inf if idle else t
+
     def measured_position(self) -> float:
         q = self.model.lead_m_per_rev / self.model.encoder_counts_per_rev
         return round(self.x / q) * q
@@ -308,6 +315,11 @@ class StepperFirmware(_MotorBase):
         if int(s["mode"]) == CURRENT:
             return 0, float(CURRENT)        # a stepper has no current mode
         return super().check_command(s)
+
+    def physics_wake(self, t: float) -> float:
+        """``inf`` once disabled and at rest (physics would only write the same zeros again)."""
+        idle = self.mode == DISABLE and not self.at_limit and self.v == 0.0 and self.frac == 0.0
+        return math.inf if idle else t
 
     def measured_position(self) -> float:
         return self.steps * self.model.step_m

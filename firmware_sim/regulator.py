@@ -86,6 +86,17 @@ class RegulatorFirmware(Firmware):
             if abs(target - self.pressure_pa) < 0.05 * m.deadband_pa or m.deadband_pa == 0.0:
                 self.regulating = m.deadband_pa == 0.0
 
+    def physics_wake(self, t: float) -> float:
+        """``inf`` while physics is a fixed point: vented to exactly 0 Pa, or holding inside the deadband."""
+        if self.venting:
+            return math.inf if self.pressure_pa == 0.0 and not self.saturated else t
+        if self.regulating:
+            return t
+        target = min(self.setpoint_pa, self.model.supply_pressure_pa)
+        target, sat = self.saturate(target, self.model.full_scale_pa)
+        settled = abs(target - self.pressure_pa) <= self.model.deadband_pa
+        return math.inf if settled and self.saturated == (sat or self.setpoint_pa > self.model.supply_pressure_pa) else t
+
     def send_status(self, t: float) -> None:
         reading = self.sensor.apply(self.pressure_pa + self.rng.normal(0.0, self.model.noise_pa), self.rng)
         if not math.isfinite(reading):

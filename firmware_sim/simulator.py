@@ -8,13 +8,21 @@
 Each substep (default 1 ms): scheduled faults, actuator firmware (physics, watchdog, periodic frames),
 the plant (reads actuators, re-solves when inputs change, writes sensors), sensor firmware; then every
 queued frame goes through the bus-fault layer (silence, drop, delay + jitter) to the bus with the
-simulated time as its timestamp.  Deterministic: the same seed and the same host traffic give the same
+simulated time as its timestamp.
+
+Stepping (``stepping="event"``, the default): a device is ticked only on the substeps where its tick can
+act (``Firmware.next_wake``: its status, heartbeat, watchdog, sample instants, or every substep while its
+physics moves), and on the substep after any frame or fault event reaches it.  The skipped ticks are the
+ones that would have done nothing, so the frames are the same as with ``stepping="substep"`` (every device
+every substep, the stepping before this option; also selected by the environment variable
+``VSBENCH_SIM_STEPPING=substep``).  A device whose class overrides ``tick`` is ticked every substep.  Deterministic: the same seed and the same host traffic give the same
 frames (each device and the fault layer draw from their own numpy Generator seeded from the seed).
 """
 from __future__ import annotations
 
 import heapq
 import math
+import os
 from collections import deque
 
 import numpy as np
@@ -28,11 +36,22 @@ from protocol.errors import ProtocolError
 from protocol.spec import load_spec
 from protocol.transport import take_bad_lines
 
+from firmware_sim.base import Firmware
+
+STEPPINGS = ("event", "substep")
+WAKE_MARGIN_S = 1e-6     # a device is ticked from this long before its wake time (early ticks do nothing)
+
 
 class Simulator:
-    def __init__(self, bench, bus, clock, seed: int = 0, faults=None, substep_s: float = 0.001, log=None) -> None:
+    def __init__(self, bench, bus, clock, seed: int = 0, faults=None, substep_s: float = 0.001, log=None,
+                 stepping: str | None = None) -> None:
         if not 1e-5 <= substep_s <= 0.01:
             raise ValueError(f"Simulator: substep_s {substep_s} outside [1e-5, 0.01] s")
+        stepping = stepping or os.environ.get("VSBENCH_SIM_STEPPING") or "event"
+        if stepping not in STEPPINGS:
+            raise ValueError(f"Simulator: stepping {stepping!r} is not one of {', '.join(STEPPINGS)} "
+                             f"(argument or VSBENCH_SIM_STEPPING)")
+        self.stepping = stepping
         self.bench = bench
         self.bus = bus
         self.clock = clock
@@ -49,6 +68,12 @@ class Simulator:
         self._actuators = [fw for fw in self._order if fw.is_actuator]
         self._sensors = [fw for fw in self._order if not fw.is_actuator]
         self._by_address = {(fw.cls.id, fw.node): fw for fw in self._order}
+        # wake time of each device (-inf: tick on the next substep); devices with their own tick are
+        # ticked on every substep
+        self._scheduled = {fw for fw in self._order
+                           if stepping == "event" and type(fw).tick is Firmware.tick and hasattr(fw, "next_wake")}
+        for fw in self._order:
+            fw.wake_t = -math.inf
         self.plant = make_plant(bench, self.devices)
         self.faults: FaultPlan = plan_from(faults, bench, {n: fw.device_class for n, fw in self.devices.items()})
         self._events = list(self.faults.events)
@@ -117,6 +142,7 @@ class Simulator:
             if frame.kind == "HEARTBEAT":
                 for fw in self._order:
                     fw.on_host_heartbeat(t, frame)
+                    fw.wake_t = -math.inf
             elif frame.kind == "NMT":
                 s = frame.signals
                 cls, node = int(s["target_class"]), int(s["target_node"])
@@ -125,12 +151,14 @@ class Simulator:
                 for fw in self._order:
                     if (cls == 0 or cls == fw.cls.id) and (node == 255 or node == fw.node):
                         fw.on_nmt(t, int(s["command"]))
+                        fw.wake_t = -math.inf
             return
         if self.spec.kind_directions.get(frame.kind) != "host_to_device":
             return
         fw = self._by_address.get((self.spec.classes[frame.device_class].id, frame.node))
         if fw is None:
             return
+        fw.wake_t = -math.inf
         if frame.kind == "COMMAND":
             fw.on_command(t, frame.signals)
         elif frame.kind == "CONFIG_REQ":
@@ -140,11 +168,13 @@ class Simulator:
         if frame_id in self.spec.host_ids.values():
             for fw in self._order:
                 fw.on_malformed(t)
+                fw.wake_t = -math.inf
             return
         func, cid, node = self.spec.split_id(frame_id & 0x7FF)
         fw = self._by_address.get((cid, node))
         if fw is not None:
             fw.on_malformed(t)
+            fw.wake_t = -math.inf
 
     # -- time ----------------------------------------------------------------------------------
     def step_until(self, t: float) -> None:
@@ -161,13 +191,20 @@ class Simulator:
             self._apply_event(self._events.pop(0), t)
         while self._pending and self._pending[0][0] <= t + 1e-12:
             self._dispatch(self._pending.popleft()[1], t)
-        for fw in self._actuators:
-            fw.tick(t, self.dt)
+        self._tick_all(self._actuators, t)
         if plant:
             self.plant.update(t)
-        for fw in self._sensors:
-            fw.tick(t, self.dt)
+        self._tick_all(self._sensors, t)
         self._flush(t)
+
+    def _tick_all(self, devices: list, t: float) -> None:
+        """Tick every device that is due at ``t`` (all of them with ``stepping="substep"``)."""
+        dt, scheduled, soon = self.dt, self._scheduled, t + WAKE_MARGIN_S
+        for fw in devices:
+            if fw.wake_t <= soon:
+                fw.tick(t, dt)
+                if fw in scheduled:
+                    fw.wake_t = fw.next_wake(t)
 
     def _fault_time(self, t: float) -> float:
         """Time on the fault plan's clock, s (-inf before its origin: nothing is due yet)."""
@@ -175,6 +212,7 @@ class Simulator:
 
     def _apply_event(self, ev, t: float) -> None:
         fw = self.devices[ev.device]
+        fw.wake_t = -math.inf
         if ev.kind == "reboot":
             fw.boot(t)
         elif ev.kind == "sensor":

@@ -2,6 +2,7 @@
 period, one STATUS frame per marker.  ``markers_true`` ((K, 3) m, base frame) is set by the plant."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +37,9 @@ class TrackerFirmware(Firmware):
 
     def apply_command(self, t: float, s: dict) -> None:
         self.streaming = bool(s["streaming"])
+
+    def physics_wake(self, t: float) -> float:
+        return math.inf                    # no dynamics: markers are read when STATUS is due
 
     def send_status(self, t: float) -> None:
         if not self.streaming or self.sensor.mode == "stop":

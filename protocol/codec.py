@@ -19,6 +19,7 @@ import can
 
 from protocol.dbc_file import load_dbc
 from protocol.errors import ProtocolError
+from protocol.packing import MessagePacker, packer_for
 from protocol.spec import DBC_PATH, DeviceSpec, load_spec
 
 
@@ -46,6 +47,7 @@ class _MessageInfo:
     mux_name: str | None
     mux_values: frozenset    # every defined multiplexer value (the mux signal's [min, max])
     checks: tuple            # (signal, lo, hi, may_be_nan) with a rounding tolerance, for decode
+    packer: MessagePacker | None = None   # cantools' bit packing without its overhead (None: cantools)
 
 
 class Codec:
@@ -77,7 +79,8 @@ class Codec:
                             s.maximum + 1e-9 * max(1.0, abs(s.maximum)), kind == "EMCY" and s.name == "value")
                            for s in m.signals)
             info = _MessageInfo(m, cls, kind, node, limits, frozenset(always),
-                                {k: frozenset(v) for k, v in by_mux.items()}, mux_name, mux_values, checks)
+                                {k: frozenset(v) for k, v in by_mux.items()}, mux_name, mux_values, checks,
+                                packer_for(m))
             self._by_id[m.frame_id] = info
             self._by_key[(cls, kind, node)] = info
 
@@ -92,6 +95,10 @@ class Codec:
         """The cantools ``Message`` behind a kind, for senders that have already range-checked their values
         (e.g. a simulated sensor clipping to its wire range) and want cantools' encode without the codec's checks."""
         return self._info(device_class, kind, node).message
+
+    def packer(self, device_class: str, kind: str, node: int = 0) -> MessagePacker | None:
+        """The :mod:`protocol.packing` packer of a kind (the same bytes as ``dbc_message(...).encode``), or None."""
+        return self._info(device_class, kind, node).packer
 
     def signal_names(self, device_class: str, kind: str, mux: int | None = None) -> list[str]:
         info = self._info(device_class, kind, 0)
@@ -175,7 +182,10 @@ class Codec:
             raise ProtocolError("WRONG_DLC", f"{len(data)} data bytes, expected {info.message.length}",
                                 message=name, frame_id=frame_id)
         try:
-            signals = info.message.decode(data, decode_choices=False, scaling=True)
+            if info.packer is not None:
+                signals = info.packer.decode(data)
+            else:
+                signals = info.message.decode(data, decode_choices=False, scaling=True)
         except Exception as exc:  # cantools raises several types for undecodable payloads
             raise ProtocolError("BAD_FRAME", f"undecodable payload {data.hex()}: {exc}", message=name,
                                 frame_id=frame_id) from None
