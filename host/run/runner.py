@@ -276,6 +276,8 @@ class Runner:
             return f"device rebooted: {ev.device}"
         if ev.kind == "bus_silence":
             return f"bus silent for {d.get('silent_for_s')} s"
+        if ev.kind == "bus_off":
+            return f"CAN bus-off: {d.get('detail')} (error class {d.get('error_class')})"
         if ev.kind == "tracker_lost" and d.get("action") == "abort":
             return f"tracker stream lost: {ev.device} (no frame for {d.get('silent_for_s')} s, limit {d.get('limit_s')} s)"
         if ev.kind == "state_change" and d.get("to") != "OPERATIONAL":
