@@ -48,7 +48,7 @@ def test_simulated_motive_packets_parse_with_the_natnet_library():
     from natnet.version import Version
 
     def buffer(data):
-        mid, payload = P.split(data)
+        mid, _payload = P.split(data)
         buf = PacketBuffer(data)
         buf.pointer = 4
         return mid, buf
