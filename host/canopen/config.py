@@ -39,7 +39,8 @@ class SdoWrite:
     what: str
 
     def __str__(self) -> str:
-        value = f"0x{self.value:08X}" if self.index < 0x2000 and self.value > 0xFFFF else str(self.value)
+        cob_id = 0x1400 <= self.index < 0x1C00 and self.subindex == 1 and self.index & 0x200 == 0
+        value = f"0x{self.value:08X}" if cob_id or (self.index < 0x2000 and self.value > 0xFFFF) else str(self.value)
         return f"0x{self.index:04X}:{self.subindex:<2} = {value:<12} {self.what}"
 
 
