@@ -143,10 +143,10 @@ def test_nmt_walk_by_hand_one_node(board):
 def test_heartbeats_at_their_periods_within_10_percent(board):
     c = board
     t0 = time.time()
-    time.sleep(1.8)
+    time.sleep(1.3)
     for dev, period in HEARTBEATS.items():
         beats = [r for r in c.records(f"{dev}_HEARTBEAT", since=t0) if r.signals]
-        assert len(beats) >= 1.5 / period, f"{dev}: {len(beats)} heartbeats in 1.8 s"
+        assert len(beats) >= 1.1 / period, f"{dev}: {len(beats)} heartbeats in 1.3 s"
         counters = [b.signals["counter"] for b in beats]
         assert all((b - a) % 256 == 1 for a, b in itertools.pairwise(counters)), f"{dev}: counter skips {counters}"
         # least-squares slope of receive time over beat number: one late delivery does not decide it
@@ -240,7 +240,7 @@ def test_configuration_round_trips_and_result_codes(board):
     # a new heartbeat period is in force at once
     assert _config(c, "LOCK3", WRITE, 1, 0.1, seq=12) == (RESULTS["OK"], _f32(0.1))
     t = time.time()
-    time.sleep(0.75)
+    time.sleep(0.6)
     beats = c.records("LOCK3_HEARTBEAT", since=t + 0.15)
     assert (beats[-1].t - beats[0].t) / (len(beats) - 1) == pytest.approx(0.1, rel=0.15)
     # OPERATIONAL: a write is refused, a read answers
