@@ -83,6 +83,10 @@ def write_variant(src: str | Path, dst: str | Path, *, faults: dict | None = Non
     for d in devices:
         d.update(device_overrides or {})
         d.update((per_device or {}).get(d.get("name"), {}))
+        co = d.get("canopen")
+        if isinstance(co, dict) and isinstance(co.get("eds"), str):
+            # an EDS is named relative to its bench file: the copy elsewhere points at the same file
+            co["eds"] = str((Path(src).parent / co["eds"]).resolve())
     data["devices"] = devices
     dst = Path(dst)
     dst.write_text(dumps(data))
