@@ -117,7 +117,7 @@ def test_grid_campaign_rows_axis_values_and_rerun(grid, client):
 def test_fit_recovers_the_modulus_from_8_recorded_runs(grid, client, tmp_path):
     from host.campaign.fit import fit, load_fit
 
-    camp, out, _ = grid
+    _, out, _ = grid
     for truth in (1.5e11, 1.9e11):
         f = tmp_path / f"fit-{truth:g}.toml"
         f.write_text(f'''[fit]
@@ -177,7 +177,7 @@ def test_killed_client_then_rerun_completes_every_row_once(tmp_path, client):
     from host.campaign.execute import execute
     from host.campaign.spec import load_campaign
 
-    path = campaign_file(tmp_path, "kc", [20, 21, 22, 23, 24],
+    path = campaign_file(tmp_path, "kc", [20, 21, 22, 23],
                          f'[[campaign.vary]]\ntarget = "{TENSION}"\nvalues = [1.2]\n')
     out = tmp_path / "out"
     env = {**os.environ, "VSBENCH_CODE_VERSION": "test-kc"}

@@ -37,13 +37,13 @@ def line_of(text: str, needle: str) -> int:
 
 @pytest.mark.parametrize("body, needle, message", [
     ('[[campaign.vary]]\ntarget = "sequence.steps.step.tensions.tension:9"\nvalues = [1.0]\n',
-     'tension:9', r"unknown target 'sequence\.steps\.step\.tensions\.tension:9' \(nearest: "
-                  r"sequence\.steps\.step\.tensions\.tension:1"),
+     'tension:9', (r"unknown target 'sequence\.steps\.step\.tensions\.tension:9' \(nearest: "
+                   r"sequence\.steps\.step\.tensions\.tension:1")),
     ('[[campaign.vary]]\ntarget = "preset.youngs_modulus"\nvalues = []\n', "values = []", r"empty axis"),
-    ('[[campaign.sample]]\ntarget = "preset.youngs_modulus"\ndistribution = "normal"\nmean = 1.6e11\n'
-     'std = -1e9\nsamples = 4\nseed = 1\n', "std = -1e9", r"std -1e\+09 must be positive"),
-    ('[[campaign.sample]]\ntarget = "preset.diameter"\ndistribution = "lognormal"\nmu = -7.0\nsigma = 0.0\n'
-     'samples = 4\nseed = 1\n', "sigma = 0.0", r"sigma 0 must be positive"),
+    (('[[campaign.sample]]\ntarget = "preset.youngs_modulus"\ndistribution = "normal"\nmean = 1.6e11\n'
+      'std = -1e9\nsamples = 4\nseed = 1\n'), "std = -1e9", r"std -1e\+09 must be positive"),
+    (('[[campaign.sample]]\ntarget = "preset.diameter"\ndistribution = "lognormal"\nmu = -7.0\nsigma = 0.0\n'
+      'samples = 4\nseed = 1\n'), "sigma = 0.0", r"sigma 0 must be positive"),
     ('[[campaign.vary]]\ntarget = "sequence.steps.step.tensions.tension:1"\nvalues = [1.0, 1e6]\n',
      "[[campaign.vary]]", r"tension:1 = 1000000\.0: the sequence refuses it: .*outside"),
     ('[[campaign.vary]]\ntarget = "bench.devices.lc1.params.sample_rate"\nvalues = [1e9]\n',
@@ -207,3 +207,13 @@ def test_toml_writer_special_values():
     data = {"a": math.inf, "b": -math.inf, "k.e y": "x\"y", "t": {"u": [1, 2.5, True]}, "arr": [{"x": 1}, {"x": 2}]}
     back = tomllib.loads(dumps(data))
     assert back == data
+
+
+@pytest.mark.parametrize("name", ["tension-step-grid", "tension-pose-grid", "yang-sma-monte-carlo"])
+def test_example_campaigns_validate(name):
+    camp = load_campaign(ROOT / "examples" / "campaigns" / f"{name}.toml", version="t")
+    sizes = {"tension-step-grid": 16, "tension-pose-grid": 8, "yang-sma-monte-carlo": 32}
+    assert len(camp.points) == sizes[name]
+    if name == "yang-sma-monte-carlo":
+        mu = [p.axes["preset.friction_coefficient"] for p in camp.points]
+        assert 0.8 < min(mu) < 1.0 < max(mu) < 1.25 and len(set(mu)) == 32
