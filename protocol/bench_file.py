@@ -10,9 +10,11 @@ dicts, together with the :class:`TomlFile` so that their validator can report li
     [host]      heartbeat_period_s, control_rate_hz
     [[devices]] name, class, node, role, and optional heartbeat_period_s, status_period_s,
                 watchdog_timeout_s, [devices.params] (initial configuration by parameter name),
-                [devices.model] (simulator only), driver ("vsbench" default, "cia402", "cia401") and,
-                for a CANopen driver, [devices.canopen] (``protocol.canopen_config``; parsed by
-                ``protocol.bench_canopen``: node ids, EDS objects and COB-ID collisions checked at load)
+                [devices.model] (simulator only), driver ("vsbench" default, "cia402", "cia401",
+                "natnet", "ndi", "qtm": protocol.drivers) and, for a CANopen driver, [devices.canopen]
+                (``protocol.canopen_config``; parsed by ``protocol.bench_canopen``: node ids, EDS objects and
+                COB-ID collisions checked at load), for a tracker the host reads itself, [devices.tracker]
+                (kept raw here, validated by ``host.trackers.config``; such an entry is off the bus budget)
 """
 from __future__ import annotations
 

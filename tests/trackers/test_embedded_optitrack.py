@@ -23,13 +23,13 @@ name = "tare-load-cells"
 [[steps]]
 type = "hold"
 name = "slack"
-duration_s = 0.3
+duration_s = 0.2
 
 [[steps]]
 type = "move"
 name = "pull-tendon-1"
-setpoints = {{ "tendon:1" = 0.002 }}
-settle_s = 0.3
+setpoints = {{ "tendon:1" = 0.001 }}
+settle_s = 0.25
 """
 
 NOISE_M = 0.105e-3           # both benches' tracker noise_m
