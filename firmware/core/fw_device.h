@@ -52,10 +52,14 @@ typedef struct {
 typedef struct {
     uint8_t mode, seq, saturated, at_limit, stopping;
     int32_t target;           /* nm (POSITION) or nm/s (VELOCITY) */
+    int32_t target_steps;     /* POSITION: the target in steps; VELOCITY: the commanded rate, millisteps/s */
     int32_t steps;            /* steps issued (what the firmware reports) */
     int32_t frac_usteps;      /* step fraction carried between ticks, 1e-6 step */
-    int32_t v_nm_s;
-    int32_t following_error_nm;
+    int32_t rate_mhz;         /* step rate of the last tick, millisteps/s */
+    /* step-domain copies of the configuration, recomputed only when the parameters change (no 64-bit
+       division in the per-tick path: an ATmega328P has about 16,000 cycles per 1 ms tick for all devices) */
+    int32_t cfg_vmax, cfg_lo, cfg_hi;            /* the fixed-point values they were made from */
+    int32_t cap_mhz, lo_steps, hi_steps, lo_fault_steps, hi_fault_steps;
 } fw_stepper_t;
 
 typedef struct {

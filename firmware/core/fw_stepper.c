@@ -92,6 +92,8 @@ static void apply(fw_device_t *d, const fw_command_t *cmd, uint32_t t)
     s->mode = c->mode;
     s->stopping = 0;
     s->target = c->mode == POSITION ? c->position_setpoint * 100 : (c->mode == VELOCITY ? c->velocity_setpoint * 100 : 0);
+    s->target_steps = c->mode == POSITION ? nm_to_steps(d, s->target)
+                                          : (int32_t)((int64_t)s->target * 1000000 / step_pm(d));
     fw_hal_stepper_enable(d->index, s->mode != DISABLE);
 }
 
@@ -108,9 +110,9 @@ static void reset_outputs(fw_device_t *d)
     s->seq = 0;
     s->saturated = 0;
     s->at_limit = 0;
-    s->following_error_nm = 0;
     s->frac_usteps = 0;
-    s->v_nm_s = 0;
+    s->rate_mhz = 0;
+    s->cfg_vmax = -1;                               /* step-domain limits recomputed on the next tick */
 }
 
 static void safe_state(fw_device_t *d)
@@ -120,65 +122,95 @@ static void safe_state(fw_device_t *d)
     fw_hal_stepper_enable(d->index, 0);
 }
 
-static void check_limits(fw_device_t *d, uint32_t t)
+static int32_t floor_div(int64_t a, int64_t b)
 {
-    int32_t pos = steps_to_nm(d, d->u.stepper.steps);
+    int64_t q = a / b;
+    return (int32_t)((a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q);
+}
+
+static int32_t ceil_div(int64_t a, int64_t b)
+{
+    int64_t q = a / b;
+    return (int32_t)((a % b != 0 && ((a < 0) == (b < 0))) ? q + 1 : q);
+}
+
+/* the step-domain limits, when max_velocity or the position limits changed */
+static void refresh_limits(fw_device_t *d)
+{
+    fw_stepper_t *s = &d->u.stepper;
+    int32_t vmax = fw_param(d, FW_P_MOTOR_MAX_VELOCITY);
     int32_t lo = fw_param(d, FW_P_MOTOR_POSITION_MIN), hi = fw_param(d, FW_P_MOTOR_POSITION_MAX);
-    if (pos > hi + FW_LIMIT_MARGIN_NM || pos < lo - FW_LIMIT_MARGIN_NM) {
-        fw_raise_fault(d, t, FW_FAULT_POSITION_LIMIT, fw_pid(d, pos > hi ? FW_P_MOTOR_POSITION_MAX : FW_P_MOTOR_POSITION_MIN),
-                       fw_fx_to_f32(pos, 1000000000l));
+    int64_t cap;
+    if (vmax == s->cfg_vmax && lo == s->cfg_lo && hi == s->cfg_hi) {
+        return;
     }
+    s->cfg_vmax = vmax;
+    s->cfg_lo = lo;
+    s->cfg_hi = hi;
+    cap = (int64_t)vmax * 1000000 / step_pm(d);          /* min(step-rate limit, max_velocity / step) */
+    if (cap > (int64_t)d->desc->model[FW_M_MAX_STEP_RATE_HZ] * 1000) {
+        cap = (int64_t)d->desc->model[FW_M_MAX_STEP_RATE_HZ] * 1000;
+    }
+    s->cap_mhz = (int32_t)cap;
+    /* pos >= hi <=> steps >= ceil(hi / step); pos <= lo <=> steps <= floor(lo / step);
+       pos > hi + margin <=> steps > floor(..); pos < lo - margin <=> steps < ceil(..) */
+    s->hi_steps = ceil_div((int64_t)hi * 1000, step_pm(d));
+    s->lo_steps = floor_div((int64_t)lo * 1000, step_pm(d));
+    s->hi_fault_steps = floor_div(((int64_t)hi + FW_LIMIT_MARGIN_NM) * 1000, step_pm(d));
+    s->lo_fault_steps = ceil_div(((int64_t)lo - FW_LIMIT_MARGIN_NM) * 1000, step_pm(d));
 }
 
 static void physics(fw_device_t *d, uint32_t t, uint32_t dt_us)
 {
     fw_stepper_t *s = &d->u.stepper;
-    int32_t rate_cap_mhz, rate_mhz = 0, n, want = 0, pos;
-    int32_t lo = fw_param(d, FW_P_MOTOR_POSITION_MIN), hi = fw_param(d, FW_P_MOTOR_POSITION_MAX);
-    int64_t cap;
+    int32_t rate = 0, n = 0, want = 0;
     s->at_limit = 0;
-    s->v_nm_s = 0;
+    s->rate_mhz = 0;
     if (s->mode == DISABLE) {
         s->frac_usteps = 0;
         return;
     }
-    /* rate cap in millisteps/s: min(step-rate limit, max_velocity / step) */
-    cap = (int64_t)fw_param(d, FW_P_MOTOR_MAX_VELOCITY) * 1000000 / step_pm(d);
-    if (cap > (int64_t)d->desc->model[FW_M_MAX_STEP_RATE_HZ] * 1000) {
-        cap = (int64_t)d->desc->model[FW_M_MAX_STEP_RATE_HZ] * 1000;
-    }
-    rate_cap_mhz = (int32_t)cap;
-    pos = steps_to_nm(d, s->steps);
+    refresh_limits(d);
     if (s->mode == POSITION) {
-        want = nm_to_steps(d, s->target) - s->steps;
-        rate_mhz = want > 0 ? rate_cap_mhz : (want < 0 ? -rate_cap_mhz : 0);
-        s->following_error_nm = s->target - pos;
+        want = s->target_steps - s->steps;
+        rate = want > 0 ? s->cap_mhz : (want < 0 ? -s->cap_mhz : 0);
     } else {
-        int64_t r = (int64_t)s->target * 1000000 / step_pm(d);
-        rate_mhz = (int32_t)(r > rate_cap_mhz ? rate_cap_mhz : (r < -rate_cap_mhz ? -rate_cap_mhz : r));
-        if ((pos >= hi && rate_mhz > 0) || (pos <= lo && rate_mhz < 0)) {
-            rate_mhz = 0;
+        rate = fw_clip(s->target_steps, -s->cap_mhz, s->cap_mhz);
+        if ((s->steps >= s->hi_steps && rate > 0) || (s->steps <= s->lo_steps && rate < 0)) {
+            rate = 0;
             s->at_limit = 1;
         }
     }
-    s->frac_usteps += (int32_t)((int64_t)rate_mhz * (int64_t)dt_us / 1000);
-    n = s->frac_usteps / 1000000l;               /* truncation towards zero */
+    /* millisteps/s over dt us = 1e-9 step: / 1000 -> 1e-6 step (one 32-bit multiply at the 1 ms tick) */
+    s->frac_usteps += dt_us == 1000u ? rate : (int32_t)((int64_t)rate * (int64_t)dt_us / 1000);
+    while (s->frac_usteps >= 1000000l) {             /* a few steps per tick at most: no division */
+        s->frac_usteps -= 1000000l;
+        n++;
+    }
+    while (s->frac_usteps <= -1000000l) {
+        s->frac_usteps += 1000000l;
+        n--;
+    }
     if (s->mode == POSITION) {
-        int32_t aw = want < 0 ? -want : want;
-        n = fw_clip(n, -aw, aw);
+        int32_t aw = want < 0 ? -want : want, clipped = fw_clip(n, -aw, aw);
+        s->frac_usteps += (n - clipped) * 1000000l;
+        n = clipped;
         if (n == want) {
             s->frac_usteps = 0;
         }
     }
-    s->frac_usteps -= n * 1000000l;
     if (n) {
         s->steps += n;
         fw_hal_stepper_step(d->index, n);
     }
-    if (rate_mhz != 0 && (s->mode != POSITION || nm_to_steps(d, s->target) != s->steps || n != 0)) {
-        s->v_nm_s = (int32_t)((int64_t)rate_mhz * step_pm(d) / 1000000);
+    if (rate != 0 && (s->mode != POSITION || s->target_steps != s->steps || n != 0)) {
+        s->rate_mhz = rate;
     }
-    check_limits(d, t);
+    if (s->steps > s->hi_fault_steps || s->steps < s->lo_fault_steps) {   /* the hard-limit switch */
+        int hi = s->steps > s->hi_fault_steps;
+        fw_raise_fault(d, t, FW_FAULT_POSITION_LIMIT, fw_pid(d, hi ? FW_P_MOTOR_POSITION_MAX : FW_P_MOTOR_POSITION_MIN),
+                       fw_fx_to_f32(steps_to_nm(d, s->steps), 1000000000l));
+    }
 }
 
 static void send_status(fw_device_t *d, uint32_t t)
@@ -188,28 +220,30 @@ static void send_status(fw_device_t *d, uint32_t t)
     struct bench_wire_motor0_status2_t st2;
     uint8_t buf[8];
     int32_t pos = steps_to_nm(d, s->steps), at;
+    int32_t v_nm_s = (int32_t)((int64_t)s->rate_mhz * step_pm(d) / 1000000);
+    int32_t following = s->mode == POSITION ? s->target - pos : 0;
     (void)t;
     st.position = fw_clip((pos >= 0 ? pos + 50 : pos - 50) / 100, FW_WIRE_MOTOR_STATUS_POSITION_MIN, FW_WIRE_MOTOR_STATUS_POSITION_MAX);
-    st.velocity = (int16_t)fw_clip(s->v_nm_s / 10000, FW_WIRE_MOTOR_STATUS_VELOCITY_MIN, FW_WIRE_MOTOR_STATUS_VELOCITY_MAX);
+    st.velocity = (int16_t)fw_clip(v_nm_s / 10000, FW_WIRE_MOTOR_STATUS_VELOCITY_MIN, FW_WIRE_MOTOR_STATUS_VELOCITY_MAX);
     st.current = (int16_t)fw_clip(s->mode != DISABLE ? d->desc->model[FW_M_HOLDING_UA] / 1000 : 0,
                                   FW_WIRE_MOTOR_STATUS_CURRENT_MIN, FW_WIRE_MOTOR_STATUS_CURRENT_MAX);
     bench_wire_motor0_status_pack(buf, &st, sizeof buf);
     fw_send(d, FW_FUNC_STATUS, buf, BENCH_WIRE_MOTOR0_STATUS_LENGTH);
     if (s->mode == POSITION) {
         int32_t e = s->target - pos;
-        at = (e < 0 ? -e : e) < AT_TARGET_NM && (s->v_nm_s < 0 ? -s->v_nm_s : s->v_nm_s) < AT_SPEED_NM_S;
+        at = (e < 0 ? -e : e) < AT_TARGET_NM && (v_nm_s < 0 ? -v_nm_s : v_nm_s) < AT_SPEED_NM_S;
     } else if (s->mode == VELOCITY) {
-        int32_t e = s->target - s->v_nm_s;
+        int32_t e = s->target - v_nm_s;
         at = (e < 0 ? -e : e) < AT_SPEED_NM_S;
     } else {
-        at = s->mode == DISABLE && s->v_nm_s == 0;
+        at = s->mode == DISABLE && v_nm_s == 0;
     }
     st2.mode = s->mode;
     st2.enabled = s->mode != DISABLE;
     st2.at_target = (uint8_t)at;
     st2.limit = s->at_limit;
     st2.saturated = s->saturated;
-    st2.following_error = (int16_t)fw_clip(s->following_error_nm / 1000, FW_WIRE_MOTOR_STATUS2_FOLLOWING_ERROR_MIN,
+    st2.following_error = (int16_t)fw_clip(following / 1000, FW_WIRE_MOTOR_STATUS2_FOLLOWING_ERROR_MIN,
                                            FW_WIRE_MOTOR_STATUS2_FOLLOWING_ERROR_MAX);
     st2.supply_voltage = SUPPLY_RAW;
     st2.seq = s->seq;
