@@ -106,8 +106,11 @@ def run(args: argparse.Namespace) -> int:
         except ImportError as exc:
             return _error(f"the embedded simulator is not available ({exc}); use --interface")
         clock = RealClock() if args.realtime else SimClock()
-        sim_bus = open_bus(cfg)
-        host_bus = open_bus(cfg)
+        if os.environ.get("VSBENCH_SIM_STEPPING") == "substep":
+            sim_bus, host_bus = open_bus(cfg), open_bus(cfg)    # the baseline of before: python-can virtual
+        else:
+            from firmware_sim.link import link_pair              # the same pair without a deepcopy per frame
+            sim_bus, host_bus = link_pair(cfg.channel)
         try:
             sim = Simulator(bench, sim_bus, clock, seed=args.seed)
         except FileError as exc:
