@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 from firmware_sim.natnet_server import NatNetServer, NatNetWorld, UdpTransport
-from host.trackers.config import HostTrackerConfig
 from host.trackers.natnet import NatNetSource
+from protocol.tracker_config import HostTrackerConfig
 
 
 def main() -> None:

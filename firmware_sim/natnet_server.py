@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import heapq
 import itertools
-import math
 import socket
 from dataclasses import dataclass
 
 import numpy as np
 
 from firmware_sim import natnet_packets as P
+from protocol.tracker_config import quaternion_of
 
 CLIENT_TIMEOUT_S = 10.0     # assumed: Motive keeps a unicast client ~10 s without a keep-alive
 LOOPBACK = "127.0.0.1"
@@ -50,24 +50,6 @@ class NatNetWorld:
     clock_hz: int
     command_port: int
     data_port: int
-
-
-def euler_xyz_deg(angles) -> np.ndarray:
-    """R = Rz(c) Ry(b) Rx(a) for ``angles = (a, b, c)`` in degrees."""
-    a, b, c = (math.radians(float(v)) for v in angles)
-    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-    ry = np.array([[math.cos(b), 0, math.sin(b)], [0, 1, 0], [-math.sin(b), 0, math.cos(b)]])
-    rz = np.array([[math.cos(c), -math.sin(c), 0], [math.sin(c), math.cos(c), 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
-def quaternion_of(r: np.ndarray) -> tuple[float, float, float, float]:
-    """(qx, qy, qz, qw) of a rotation matrix (qw >= 0)."""
-    w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
-    x = math.copysign(math.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2.0, r[2, 1] - r[1, 2])
-    y = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2.0, r[0, 2] - r[2, 0])
-    z = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2.0, r[1, 0] - r[0, 1])
-    return (x, y, z, w)
 
 
 class LoopbackTransport:

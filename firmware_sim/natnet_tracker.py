@@ -22,10 +22,11 @@ from firmware_sim.natnet_server import (
     NatNetServer,
     NatNetWorld,
     UdpTransport,
-    euler_xyz_deg,
 )
 from firmware_sim.params import Table
 from firmware_sim.tracker import TrackerFirmware
+from protocol.loopback_net import network_for
+from protocol.tracker_config import euler_xyz_deg, parse_tracker_config
 
 
 @dataclass(frozen=True)
@@ -50,11 +51,7 @@ class NatNetTrackerFirmware(TrackerFirmware):
     """Holds the tracker's truth for the plant and serves it over NatNet; sends nothing on the CAN bus."""
 
     def __init__(self, entry, spec, codec, rng, model, t0: float = 0.0, *, bench=None) -> None:
-        from host.trackers.config import (
-            parse_tracker_config,  # the same [devices.tracker] the host reads
-        )
-
-        self.host_config = parse_tracker_config(bench, entry)
+        self.host_config = parse_tracker_config(bench, entry)     # the same [devices.tracker] the host reads
         super().__init__(entry, spec, codec, rng, model, t0)
         cfg = self.host_config
         base_markers = cfg.base_markers_m if cfg.base_markers_m is not None else np.zeros((0, 3))
@@ -62,8 +59,6 @@ class NatNetTrackerFirmware(TrackerFirmware):
                                  euler_xyz_deg(model.frame_rotation_deg), np.array(model.frame_offset_m),
                                  cfg.tip_body, cfg.base_body or 0xFFFF, base_markers, model.clock_hz,
                                  cfg.command_port, cfg.data_port)
-        from protocol.loopback_net import network_for
-
         self.server = NatNetServer(self.world, rng, LoopbackTransport(network_for(bench), cfg.command_port,
                                                                       cfg.data_port), t0)
 

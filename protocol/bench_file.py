@@ -14,7 +14,7 @@ dicts, together with the :class:`TomlFile` so that their validator can report li
                 "natnet", "ndi", "qtm": protocol.drivers) and, for a CANopen driver, [devices.canopen]
                 (``protocol.canopen_config``; parsed by ``protocol.bench_canopen``: node ids, EDS objects and
                 COB-ID collisions checked at load), for a tracker the host reads itself, [devices.tracker]
-                (kept raw here, validated by ``host.trackers.config``; such an entry is off the bus budget)
+                (kept raw here, validated by ``protocol.tracker_config``; such an entry is off the bus budget)
 """
 from __future__ import annotations
 

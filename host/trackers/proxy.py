@@ -33,7 +33,7 @@ class HostTrackerProxy(TrackerProxy):
     def __init__(self, entry, node) -> None:
         super().__init__(entry, node)
         from host.trackers import make_source
-        from host.trackers.config import parse_tracker_config
+        from protocol.tracker_config import parse_tracker_config
 
         self.config = parse_tracker_config(node.bench, entry)
         self.frame = self.config.frame              # tracker <- base; None: positions stay in the tracker frame

@@ -9,25 +9,15 @@ supervision reports it.
 """
 from __future__ import annotations
 
-import math
 import threading
 from collections import deque
 
 import numpy as np
 
 from host.trackers.source import BodySample, Frame, TrackerSource
+from protocol.tracker_config import quaternion_of
 
 MM = 1e-3
-
-
-def quaternion_from_matrix(m) -> tuple[float, float, float, float]:
-    """(qx, qy, qz, qw) of a 3 x 3 rotation matrix (qw >= 0)."""
-    r = np.asarray(m, float).reshape(3, 3)
-    w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
-    x = math.copysign(math.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2.0, r[2, 1] - r[1, 2])
-    y = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2.0, r[0, 2] - r[2, 0])
-    z = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2.0, r[1, 0] - r[0, 1])
-    return (x, y, z, w)
 
 
 def frame_from_6d(bodies, number: int, timestamp_us: float | None, arrival_t: float) -> Frame:
@@ -39,7 +29,7 @@ def frame_from_6d(bodies, number: int, timestamp_us: float | None, arrival_t: fl
         m = np.array(list(rot[0]) if len(rot) == 1 else list(rot), float).reshape(3, 3, order="F")
         valid = bool(np.all(np.isfinite(p)) and np.all(np.isfinite(m)))
         out[i + 1] = BodySample(p if valid else np.full(3, np.nan),
-                                quaternion_from_matrix(m) if valid else (0.0, 0.0, 0.0, 1.0), valid)
+                                quaternion_of(m) if valid else (0.0, 0.0, 0.0, 1.0), valid)
     return Frame(arrival_t, arrival_t, int(number), out, {}, None if timestamp_us is None else timestamp_us * 1e-6)
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from host.trackers.config import TrackerFrame
+from protocol.tracker_config import TrackerFrame
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from trackerrun import ROOT
 
-from host.trackers.config import HostTrackerConfig
 from host.trackers.ndi import NdiSource
 from protocol.clock import RealClock
+from protocol.tracker_config import HostTrackerConfig
 
 pytestmark = pytest.mark.realtime
 pytest.importorskip("sksurgerynditracker")

@@ -87,7 +87,7 @@ def test_simulated_motive_packets_parse_with_the_natnet_library():
      "base_markers_m = [[0.01, 0.0, 0.0], [0.02, 0.0, 0.0], [0.03, 0.0, 0.0]]", "base_markers_m", "collinear"),
 ])
 def test_bad_tracker_entries_are_refused_with_file_and_line(tmp_path, old, new, where, message):
-    from host.trackers.config import parse_tracker_config
+    from protocol.tracker_config import parse_tracker_config
 
     text = OPTITRACK.read_text()
     assert old in text

@@ -1,4 +1,5 @@
-"""The ``[devices.tracker]`` table of a tracker the host reads itself (``driver = "natnet" | "ndi" | "qtm"``).
+"""The ``[devices.tracker]`` table of a tracker the host reads itself (``driver = "natnet" | "ndi" | "qtm"``),
+and the tracker <- base transform both the host and the simulator use.
 
     [[devices]]
     name = "tracker"
@@ -36,9 +37,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from firmware_sim.params import Table
-
 ON_LOST = ("abort", "hold")
+
+
+def euler_xyz_deg(angles) -> np.ndarray:
+    """R = Rz(c) Ry(b) Rx(a) for ``angles = (a, b, c)`` in degrees (rotations about the fixed x, y, z axes)."""
+    a, b, c = (math.radians(float(v)) for v in angles)
+    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    ry = np.array([[math.cos(b), 0, math.sin(b)], [0, 1, 0], [-math.sin(b), 0, math.cos(b)]])
+    rz = np.array([[math.cos(c), -math.sin(c), 0], [math.sin(c), math.cos(c), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def quaternion_of(r) -> tuple[float, float, float, float]:
+    """(qx, qy, qz, qw) of a rotation matrix (qw >= 0)."""
+    r = np.asarray(r, float).reshape(3, 3)
+    w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
+    x = math.copysign(math.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2.0, r[2, 1] - r[1, 2])
+    y = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2.0, r[0, 2] - r[2, 0])
+    z = math.copysign(math.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2.0, r[1, 0] - r[0, 1])
+    return (x, y, z, w)
 
 
 @dataclass(frozen=True)
@@ -78,7 +96,64 @@ class HostTrackerConfig:
     frame: TrackerFrame | None
 
 
-def _address(t: Table, key: str, default: str) -> str:
+class _Table:
+    """One raw table read key by key; errors name ``file:line`` of the key (or of the table)."""
+
+    def __init__(self, doc, keypath: tuple, raw: dict) -> None:
+        self.doc, self.keypath, self.raw, self.read = doc, tuple(keypath), raw, set()
+        self.label = f"devices[{keypath[1]}]." + ".".join(str(k) for k in keypath[2:])
+        if not isinstance(raw, dict):
+            raise self.error((), f"{self.label}: expected a table")
+
+    def error(self, key, detail: str):
+        keys = (key,) if isinstance(key, str) else tuple(key)
+        return self.doc.error((*self.keypath, *keys), detail)
+
+    def get(self, key: str, default):
+        self.read.add(key)
+        return self.raw.get(key, default)
+
+    def number(self, key: str, default: float, lo: float, hi: float) -> float:
+        v = self.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.error(key, f"{self.label}.{key}: expected a number, got {v!r}")
+        if not lo <= v <= hi:
+            raise self.error(key, f"{self.label}.{key}: {v} outside [{lo:g}, {hi:g}]")
+        return float(v)
+
+    def integer(self, key: str, default: int, lo: int, hi: int) -> int:
+        v = self.number(key, default, lo, hi)
+        if v != int(v):
+            raise self.error(key, f"{self.label}.{key}: expected an integer, got {self.raw[key]!r}")
+        return int(v)
+
+    def text(self, key: str, default: str) -> str:
+        v = self.get(key, default)
+        if not isinstance(v, str) or not v:
+            raise self.error(key, f"{self.label}.{key}: expected a non-empty string, got {v!r}")
+        return v
+
+    def choice(self, key: str, default: str, options: tuple[str, ...]) -> str:
+        v = self.text(key, default)
+        if v not in options:
+            raise self.error(key, f"{self.label}.{key}: {v!r} is not one of {', '.join(options)}")
+        return v
+
+    def vector(self, key: str, default: tuple, length: int) -> tuple[float, ...]:
+        v = self.get(key, list(default))
+        if (not isinstance(v, list) or len(v) != length
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
+            raise self.error(key, f"{self.label}.{key}: expected {length} numbers, got {v!r}")
+        return tuple(float(x) for x in v)
+
+    def done(self) -> None:
+        unknown = [k for k in self.raw if k not in self.read]
+        if unknown:
+            raise self.error(unknown[0], f"{self.label}: unknown key {unknown[0]!r} "
+                                         f"(known: {', '.join(sorted(self.read))})")
+
+
+def _address(t: _Table, key: str, default: str) -> str:
     text = t.text(key, default)
     try:
         ipaddress.IPv4Address(text)
@@ -89,9 +164,7 @@ def _address(t: Table, key: str, default: str) -> str:
 
 def parse_tracker_config(bench, entry) -> HostTrackerConfig:
     """The validated ``[devices.tracker]`` of ``entry`` (FileError with file:line)."""
-    from firmware_sim.natnet_server import euler_xyz_deg
-
-    t = Table(bench.source, ("devices", entry.index, "tracker"), entry.tracker)
+    t = _Table(bench.source, ("devices", entry.index, "tracker"), entry.tracker)
     server = _address(t, "server", "127.0.0.1")
     command_port = t.integer("command_port", 22223 if entry.driver == "qtm" else 1510, 1, 65535)
     data_port = t.integer("data_port", 1511, 1, 65535)
@@ -101,8 +174,7 @@ def parse_tracker_config(bench, entry) -> HostTrackerConfig:
     if base_body == tip_body:
         raise t.error("base_body", f"{t.label}.base_body: {base_body} is the tip body too")
     base_markers = None
-    t.read.add("base_markers_m")
-    raw = entry.tracker.get("base_markers_m")
+    raw = t.get("base_markers_m", None)
     if raw is not None:
         ok = isinstance(raw, list) and len(raw) >= 3 and all(
             isinstance(m, list) and len(m) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -117,15 +189,14 @@ def parse_tracker_config(bench, entry) -> HostTrackerConfig:
     on_lost = t.choice("on_lost", "abort", ON_LOST)
     hold = t.number("hold_timeout_s", 2.0, 0.0, 600.0)
     lost_after = t.number("lost_after_periods", 3.0, 1.0, 100.0)
-    serial_port = t.text("serial_port", "") if "serial_port" in entry.tracker else ""
+    serial_port = t.text("serial_port", "-") if "serial_port" in entry.tracker else ""
     t.read.add("serial_port")
-    t.read.add("tool_roms")
-    roms = entry.tracker.get("tool_roms", [])
+    roms = t.get("tool_roms", [])
     if not isinstance(roms, list) or not all(isinstance(r, str) and r for r in roms):
         raise t.error("tool_roms", f"{t.label}.tool_roms: expected a list of .rom file paths")
     frame = None
     if "frame" in entry.tracker:
-        f = t.table("frame")
+        f = _Table(bench.source, (*t.keypath, "frame"), t.get("frame", {}))
         rot = f.vector("rotation_deg", (0.0, 0.0, 0.0), 3)
         off = f.vector("offset_m", (0.0, 0.0, 0.0), 3)
         scale = f.number("scale", 1.0, 1e-3, 1e3)
@@ -133,6 +204,6 @@ def parse_tracker_config(bench, entry) -> HostTrackerConfig:
         frame = TrackerFrame(euler_xyz_deg(rot), np.array(off), scale)
     t.done()
     if entry.driver == "ndi" and not serial_port:
-        raise t.error("serial_port", f"{t.label}: an ndi tracker needs serial_port (e.g. /dev/ttyUSB0)")
+        raise t.error((), f"{t.label}: an ndi tracker needs serial_port (e.g. /dev/ttyUSB0)")
     return HostTrackerConfig(entry.driver, entry.status_period_s, server, command_port, data_port, local, tip_body,
                              base_body, base_markers, on_lost, hold, lost_after, serial_port, tuple(roms), frame)
