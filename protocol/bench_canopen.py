@@ -223,6 +223,13 @@ def check_canopen_bench(doc, bench, spec) -> None:
                                         f"device {d.name}: {direction} channel {ch} of node {d.canopen.node_id} "
                                         f"already used by {first.name}")
         by_node.setdefault(d.canopen.node_id, []).append(d)
+    from protocol.canopen_arming import ConfigValueError, writes_for_node
+
+    for node_id, group in by_node.items():       # every arming value fits its object's data type
+        try:
+            writes_for_node(group, bench, spec)
+        except ConfigValueError as exc:
+            raise doc.error(_line(group[0]), str(exc)) from None
     theirs = vsbench_ids(bench, spec)
     host_hb = ids.node_cobids(bench.host_node_id, ["HEARTBEAT"])["HEARTBEAT"]
     for fid, what in ((ids.NMT, "CiA 301 NMT"), (ids.SYNC, "CiA 301 SYNC"), (host_hb, "the host's CiA 301 heartbeat")):

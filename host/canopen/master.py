@@ -7,10 +7,12 @@
     master.nmt("START")                      # CiA 301 NMT (0x000, 2 bytes) to the nodes addressed
 
 Configuration is non-blocking: when a node's boot-up or pre-operational heartbeat is heard, its arming
-writes (``host.canopen.config``) are queued on its :class:`ClockedSdoClient`, which the poll advances; its
+writes (``protocol.canopen_arming``) are queued on its :class:`ClockedSdoClient`, which the poll advances; its
 proxies report BOOT until the last write is confirmed, then PREOP (an SDO abort or timeout: FAULT with
 CONFIG_REJECTED, the abort text in the event).  A node heard operational or stopped before it was
-configured is sent to pre-operational first.
+configured is sent to pre-operational first.  A node not heard at all for ``PROBE_AFTER_S`` (already
+booted before the host started, with its heartbeat off: an EPOS4 leaves the factory with 0x1017 = 0) is
+sent NMT reset communication, once a second, so that it announces itself with a boot-up message.
 
 The control cycle runs at the bench's control rate, on the injected clock: every drive steps its CiA 402
 state machine once and sends RPDO1 (controlword, target), then one SYNC goes out (csp drives answer it
@@ -21,7 +23,7 @@ from __future__ import annotations
 
 import can
 
-from host.canopen.config import encode, writes_for_node
+from protocol.canopen_arming import encode, writes_for_node
 from host.canopen.emcy import decode_emcy
 from host.canopen.sdo import ClockedSdoClient, SdoTransfer
 from protocol import canopen_ids as ids
@@ -30,8 +32,11 @@ from protocol.canopen_od import load_od
 NMT_BOOTUP, NMT_STOPPED, NMT_OPERATIONAL, NMT_PREOP = 0x00, 0x04, 0x05, 0x7F
 # CiA 301 NMT command specifiers for the project's HOST_NMT commands
 NMT_CS = {"START": 0x01, "STOP": 0x02, "PREOP": 0x80, "RESET": 0x81, "CLEAR_FAULT": 0x80}
+NMT_CS_RESET_COMMUNICATION = 0x82
 HOST_NMT_STATE = {"IDLE": NMT_PREOP, "ARMED": NMT_OPERATIONAL, "RUNNING": NMT_OPERATIONAL, "STOPPING": NMT_STOPPED}
 PREOP_RETRY_S = 0.5
+PROBE_AFTER_S = 0.5          # assumed: every device boots and beats within 0.5 s; after that, a silent one is probed
+PROBE_EVERY_S = 1.0
 
 
 class CanopenLink:
@@ -53,6 +58,7 @@ class CanopenLink:
         self.configured = False
         self.config_error: str | None = None
         self._preop_sent_t: float | None = None
+        self._probe_t: float | None = None
         self._outputs: dict[str, list[int]] = {}       # CiA 401: RPDO name -> the 4 raw output values
 
     @property
@@ -70,7 +76,7 @@ class CanopenLink:
         """Queue one SDO write (None when the object already holds ``value`` from this host)."""
         if self.written.get((index, subindex)) == value:
             return None
-        from host.canopen.config import SdoWrite
+        from protocol.canopen_arming import SdoWrite
 
         w = SdoWrite(index, subindex, int(value), what)
         t = self.sdo.request(SdoTransfer(index, subindex, encode(self.od, w), what))
@@ -103,6 +109,7 @@ class CanopenMaster:
         self.cycle_s = 1.0 / bench.control_rate_hz
         self.csp = any(d.canopen.mode == "csp" for d in bench.canopen_devices)
         now = node.clock.now()
+        self.started_t = now
         self.next_cycle_t = now
         self.next_heartbeat_t = now
         self.cycles = 0
@@ -203,6 +210,10 @@ class CanopenMaster:
     def service(self, now: float) -> list:
         events = []
         for link in self.links.values():
+            if link.nmt_state is None and now - self.started_t >= PROBE_AFTER_S and \
+                    (link._probe_t is None or now - link._probe_t >= PROBE_EVERY_S):
+                link._probe_t = now
+                self.send(ids.NMT, bytes([NMT_CS_RESET_COMMUNICATION, link.node_id]))
             if link.sdo.current is not None or link.sdo.queue:
                 link.sdo.service(now)
                 events.extend(self._after_sdo(link, now))

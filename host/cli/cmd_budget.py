@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _arming_sdos(bench) -> dict[str, list]:
-    from host.canopen.config import writes_for_node
+    from protocol.canopen_arming import writes_for_node
     from protocol.spec import load_spec
 
     spec = load_spec()

@@ -31,6 +31,7 @@ class PeerDevice:
         self.next_hb = t0
         self.booted = False
         self.next_event: dict[int, float] = {}
+        self.resets = 0
 
     def _record(self, index, subindex, od, data):
         if not self._local:
@@ -59,7 +60,13 @@ class PeerDevice:
             out.append((entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF))
         return out
 
+    silent = False            # booted before the host came: no boot-up message and heartbeat off until a reset
+
     def on_nmt(self, cs):
+        if cs in (0x81, 0x82):                  # reset node / communication: boot-up again
+            self.booted, self.silent, self.nmt = False, False, 0x7F
+            self.resets += 1
+            return
         self.nmt = {0x01: 0x05, 0x02: 0x04, 0x80: 0x7F}.get(cs, self.nmt)
 
     def rpdo(self, n, data):
@@ -108,6 +115,8 @@ class PeerDevice:
         pass
 
     def step(self, t):
+        if self.silent:
+            return
         if not self.booted:
             self.booted = True
             self.network.send_message(0x700 + self.id, b"\x00")

@@ -104,3 +104,9 @@ def test_table_values_checked(tmp_path):
     assert "needs a [devices.canopen] table" in str(e)
     e = refused(tmp_path, drive().replace('role = "rod:rod11"', 'role = "rod:rod11"\nheartbeat_period_s = 0.1'))
     assert "heartbeat_producer_ms" in str(e)
+
+
+def test_a_limit_the_drive_object_cannot_hold_is_refused_at_load(tmp_path):
+    e = refused(tmp_path, drive().replace("counts_per_m = 2048000.0", "counts_per_m = 1e12"))
+    assert "0x6065:0 Following error window cannot hold 5000000000" in str(e)
+    assert e.line == line_of(tmp_path / "bench.toml", "node_id = 1")

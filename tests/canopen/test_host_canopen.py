@@ -10,7 +10,7 @@ from benchfiles import drive, loadcell, regulator, write
 from canopen.sdo.exceptions import SdoAbortedError
 from canopen_peer import Peer
 
-from host.canopen.config import writes_for_node
+from protocol.canopen_arming import writes_for_node
 from host.devices import CommandError
 from host.node import HostNode
 from protocol.bench_file import load_bench
@@ -207,3 +207,19 @@ def test_error_frames_are_bus_events_and_bus_off_is_named(rig):
     kinds = [(e.kind, e.detail.get("bus_state")) for e in rig.events if e.kind in ("bus_error", "bus_off")]
     assert kinds == [("bus_error", "PASSIVE"), ("bus_off", "ERROR")]
     assert rig.node.malformed == 0 and rig.node.error_frames == 2
+
+
+def test_a_silent_node_is_found_by_nmt_reset_communication(tmp_path):
+    def silent(peer):
+        peer.devices[1].silent = True         # booted earlier, heartbeat producer off (EPOS4 factory default)
+
+    r = Rig(tmp_path, drive(), peer_hook=silent)
+    try:
+        r.spin(0.45)
+        assert r.node.proxies["rod11"].state is None and r.peer.devices[1].resets == 0
+        r.spin(1.0)
+        resets = [m for m in r.peer.received if m.arbitration_id == 0 and bytes(m.data) == bytes([0x82, 1])]
+        assert len(resets) == 1 and 0.5 <= resets[0].timestamp <= 0.51
+        assert r.node.proxies["rod11"].state == "PREOP" and r.peer.devices[1].get(0x1017, 0) == 100
+    finally:
+        r.close()

@@ -5,8 +5,8 @@
 The list is a pure function of the bench entry (and the spec defaults of its ``[devices.params]``), so
 ``vsbench budget --sdo`` can print it without a bus (a dry run for bringing up real hardware), and the
 host writes exactly these values.  Values are encoded with the EDS's data types by the ``canopen``
-object dictionary (``ODVariable.encode_raw``): a value out of an object's range is refused here, before
-anything is sent.
+object dictionary (``ODVariable.encode_raw``): a value out of an object's range is refused when the bench
+is loaded (``protocol.bench_canopen``), before anything is sent.
 
 PDO mapping follows CiA 301's procedure: disable the PDO (COB-ID bit 31), mapping count 0, the entries
 (index << 16 | subindex << 8 | bit length), the count, transmission type (and TPDO event timer), enable.
