@@ -128,7 +128,8 @@ class RunDir:
         self.path.mkdir(parents=True, exist_ok=True)
         (self.path / "plots").mkdir(exist_ok=True)
         if overwrite:   # the replaced run's summary and plots must not pass for this run's if it stops early
-            for stale in [self.path / "summary.json", *(self.path / "plots").glob("*.png")]:
+            for stale in [self.path / "summary.json", self.path / "tracker.csv", self.path / "tracker_registration.json",
+                          *(self.path / "plots").glob("*.png")]:
                 stale.unlink(missing_ok=True)
         self.frames = FrameLog(self.path / "frames.blf")
         self.signals = SignalWriter(self.path / "signals.csv")
