@@ -10,7 +10,8 @@ Supervision: the node services the proxy every poll (``HostNode.services``).  No
 ``lost_after_periods`` frame periods is a lost stream: a ``tracker_lost`` event naming the device, its
 last frame and the limit, with ``action`` = the entry's ``on_lost``; the runner aborts on ``abort``; on
 ``hold`` the run goes on while tracker-dependent control holds (no fresh tip: measure_pose waits, track_tip
-stops trimming), and a ``tracker_lost`` with ``action = "abort"`` follows if the stream is not back within
+trims on its filter's prediction for at most the filter's stale_s, then holds its set-points), and a
+``tracker_lost`` with ``action = "abort"`` follows if the stream is not back within
 ``hold_timeout_s``.  A frame after a loss is a ``tracker_back`` event.  Every frame goes to ``tracker.csv``
 beside ``frames.blf`` once the run directory is attached.
 """
