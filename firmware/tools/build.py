@@ -100,7 +100,7 @@ class Target:
 TARGETS = {
     "avr": Target("avr", "avr-gcc", "avr-size",
                   ("-mmcu=atmega328p", "-DF_CPU=16000000UL", "-std=gnu99", "-Os", "-ffunction-sections",
-                   "-fdata-sections", "-Wl,--gc-sections", "-DFW_MAX_DEVICES=8", "-DFW_LC_RING=16"),
+                   "-fdata-sections", "-Wl,--gc-sections", "-DFW_MAX_DEVICES=8", "-DFW_LC_RING=12"),
                   "avr", 32 * 1024, 2 * 1024, "ATmega328P (Arduino Uno), 16 MHz"),
     "cortex-m4": Target("cortex-m4", "arm-none-eabi-gcc", "arm-none-eabi-size",
                         ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-std=c99", "-Os", "-ffunction-sections",

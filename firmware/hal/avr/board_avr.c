@@ -1,4 +1,4 @@
-/* ATmega328P (Arduino Uno) HAL: slcan over the UART (1 Mbit/s, the Uno's USB-serial bridge), a 1 kHz
+/* ATmega328P (Arduino Uno) HAL: slcan over the UART (FW_UART_BAUD, the Uno's USB-serial bridge), a 1 kHz
    tick on Timer0, up to four stepper axes on a CNC-shield pin map, up to four HX711 load-cell amplifiers
    read together on one shared clock, two hobby servos on Timer1 and two SMA PWM outputs on Timer2.
 
@@ -17,9 +17,12 @@
 #include "fw_hal.h"
 #include "fw_slcan.h"
 
-#define BAUD_DIVISOR 1u          /* U2X: 16 MHz / (8 * (1 + 1)) = 1 Mbit/s exactly */
-#define RX_BYTES 64u
-#define TX_BYTES 128u
+#ifndef FW_UART_BAUD
+#define FW_UART_BAUD 1000000ul   /* 1 Mbit/s: exact at 16 MHz with U2X; the host must open the tty at this rate */
+#endif
+#define BAUD_DIVISOR ((F_CPU + 4ul * FW_UART_BAUD) / (8ul * FW_UART_BAUD) - 1ul)   /* U2X, rounded */
+#define RX_BYTES 48u
+#define TX_BYTES 64u             /* a full buffer waits for the UART (10 us a byte) instead of dropping */
 #define SMA_SUPPLY_MV 12000l     /* assumed driver supply, mV (the simulator's default) */
 #define SMA_COIL_MOHM 1000l      /* coil resistance, mOhm (paper 000: 1 Ohm) */
 #define AMBIENT_MDEGC 20000l
@@ -28,7 +31,6 @@ static volatile uint8_t rx_buf[RX_BYTES], tx_buf[TX_BYTES];
 static volatile uint8_t rx_head, rx_tail, tx_head, tx_tail;
 static volatile uint32_t ms;
 static fw_slcan_t line;
-static uint16_t tx_dropped;
 
 ISR(USART_RX_vect)
 {
@@ -75,9 +77,8 @@ void fw_slcan_port_write(const char *buf, uint8_t n)
     uint8_t i;
     for (i = 0; i < n; i++) {
         uint8_t next = (uint8_t)((tx_head + 1u) % TX_BYTES);
-        if (next == tx_tail) {
-            tx_dropped++;                       /* line busier than 1 Mbit/s: drop, as an adapter overruns */
-            return;
+        while (next == tx_tail) {
+            UCSR0B |= _BV(UDRIE0);              /* a status burst (~250 B every 10 ms): wait for the UART */
         }
         tx_buf[tx_head] = (uint8_t)buf[i];
         tx_head = next;
