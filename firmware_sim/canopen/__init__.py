@@ -9,4 +9,6 @@ device never blocks, never starts a thread and produces the same frames for the 
     cia402.Cia402DcDrive      bench entry ``class = "motor"``, ``driver = "cia402"``: over the DC motor physics
     cia401.Cia401Module       one node, several bench entries (one per channel, ``driver = "cia401"``)
     router.CanopenRouter      the simulator's COB-ID routing to these nodes
+    factory                   which firmware class plays an entry with ``driver = "cia402"`` / ``"cia401"``
+    testing.MasterRig         an independent canopen-library master against an embedded simulator (tests)
 """

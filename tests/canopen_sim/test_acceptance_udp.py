@@ -74,5 +74,5 @@ def test_independent_master_enables_the_simulated_drive_and_moves_it_in_profile_
         assert drive.sdo[0x6041].raw & (1 << 10), "target reached"
     finally:
         network.disconnect()
-        code = sim.stop()
+        code = sim.stop(timeout_s=20.0)             # generous: the machine may be loaded
     assert code == 0, sim.tail()

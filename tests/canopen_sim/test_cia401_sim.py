@@ -99,3 +99,28 @@ def test_a_lost_host_heartbeat_vents_the_regulators_and_sends_emcy_8130(make_rig
     assert [int.from_bytes(m.data[:2], "little") for m in emcy] == [0x8130]
     assert 0.15 < emcy[0].timestamp - last <= 0.153
     assert all(r.venting and r.pressure_pa < 10000.0 for r in regs), "safe_vent = 1: the arm relaxes"
+
+
+def test_an_analog_output_commands_the_sma_driver_current_and_its_monitor_reads_it(make_rig):
+    from firmware_sim.canopen.testing import with_canopen
+    from protocol.canopen_config import CanopenConfig
+
+    amps_per_count = 0.001
+    bench = with_canopen(yang_canopen(cells=False, robot=False), {"sma1": ("cia401", CanopenConfig(
+        node_id=MODULE_NODE, eds=EDS401, channels={"output": 3, "monitor": 9},
+        scale={"output": amps_per_count, "monitor": amps_per_count}))})
+    rig = make_rig(bench)
+    rig.run(0.1)
+    module = rig.add_node(MODULE_NODE, EDS401)
+    sma = rig.sim.devices["sma1"]
+    t_cold = sma.temperature_c
+    module.sdo[0x6411][3].raw = round(1.2 / amps_per_count)      # 1.2 A by SDO, in pre-operational
+    rig.run(0.05)
+    assert abs(sma.current_a - 1.2) < 1e-3 and sma.enabled       # first-order current loop, tau 1 ms
+    rig.nmt(NMT_START, MODULE_NODE)
+    rig.run(0.5)
+    assert sma.temperature_c > t_cold + 0.1, "the coil heats"
+    assert abs(module.sdo[0x6401][9].raw * amps_per_count - sma.current_a) <= amps_per_count
+    rig.send(0x300 + MODULE_NODE, struct.pack("<4h", 0, 0, 0, 0))   # RPDO2: outputs 1..4 to 0
+    rig.run(0.02)
+    assert sma.current_a == 0.0 and not sma.enabled
