@@ -42,6 +42,10 @@ def _tools():
 
 
 def run(args: argparse.Namespace) -> int:
+    if not (ROOT / "firmware" / "tools" / "build.py").exists():
+        print(f"vsbench firmware: no firmware/ sources beside {ROOT / 'host'} (run from a source checkout)",
+              file=sys.stderr)
+        return 1
     return _build(args) if args._firmware == "build" else _serve(args)
 
 
