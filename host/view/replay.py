@@ -77,8 +77,8 @@ class RunReplay:
                     events.append(json.loads(line))
                 except json.JSONDecodeError as exc:
                     raise ReplayError(f"{ep}:{k}: not valid JSON: {exc.msg}") from None
-        bench = _find_bench(path, summary, events, bench_path)
         times, columns, rows = _read_signals(sig_path)
+        bench = _find_bench(path, summary, events, bench_path)
         return cls(path, bench, summary, events, times, columns, rows)
 
     # -- source interface ----------------------------------------------------------------------
@@ -150,7 +150,7 @@ class RunReplay:
         if stack:
             s = stack[-1]
             step = {"label": s.get("step"), "name": s.get("name"), "bindings": s.get("bindings") or {}, "done": done,
-                    "total": len(self.summary.get("steps", [])) or None,
+                    "total": len(self.summary.get("steps", [])) if self.summary.get("completed") else None,
                     "t_in_step_s": round(t - float(s.get("t", 0.0)), 3)}
         marks = {}
         trackers = self.bench.of_class("tracker")

@@ -53,7 +53,7 @@ def dumps(snapshot) -> str:
 
 class ViewServer:
     def __init__(self, source, *, host: str = "127.0.0.1", port: int = 0, token: str | None = None,
-                 rate_hz: float = 15.0, token_everywhere: bool | None = None) -> None:
+                 rate_hz: float = 20.0, token_everywhere: bool | None = None) -> None:
         if not 1.0 <= rate_hz <= 60.0:
             raise ValueError(f"ViewServer: rate_hz {rate_hz} outside [1, 60]")
         self.source, self.host, self.port = source, host, int(port)
