@@ -97,6 +97,7 @@ def execute(camp, out: str | Path, *, workers: int | None = None, scheduler: str
     skipped = len(rows)
     lost = 0
     bar = _Progress(len(camp.points), skipped, enabled=progress)
+    bar.failed = sum(1 for r in rows.values() if r.get("status") != "completed")
     last_write = 0.0
     try:
         if todo:

@@ -21,14 +21,22 @@ tip the model predicts at the whole tensions the load cells read over that step'
 step's tip load, minus the tip the tracker measured, in mm.  Whole tensions come from the raw counts less the
 cell's no-load zero (``[devices.model] zero_offset_counts`` of a simulated cell, else ``[devices.params]
 offset``), times its scale: a tare would hide the tension the rod's sag puts on the upper tendon at rest.  A run recorded by a campaign keeps its own
-preset overrides; the fitted parameters replace those of the same name.  The uncertainty is the standard
+preset overrides; the fitted parameters replace those of the same name.
+
+Measurement ``stiffness`` (the rod-driven robot, the simulator's plant replayed): for every
+``measure_stiffness`` of a run, the plant of the run's bench, with the candidate parameters, solved at the
+slider positions and SMA temperatures the run recorded over the unloaded and the loaded averaging windows
+(unloaded first, cold, so that the clamp's lock reference is taken unloaded as in the run), minus the
+measured deflection (loaded - unloaded tip), in mm.  The uncertainty is the standard
 error from the Jacobian at the optimum: cov = s^2 (J^T J)^-1, s^2 = sum(r^2) / (m - n).
 """
 from __future__ import annotations
 
+import atexit
 import csv
 import functools
 import glob
+import itertools
 import json
 import math
 from dataclasses import dataclass
@@ -36,7 +44,7 @@ from pathlib import Path
 
 from protocol.tomlfile import FileError, TomlFile
 
-MEASUREMENTS = ("tip_pose",)
+MEASUREMENTS = {"tip_pose": "tendon", "stiffness": "rod-driven"}     # measurement -> the robot it fits
 _FIT_KEYS = ("name", "campaign", "runs", "bench", "where", "measurement", "parameter")
 _PARAM_KEYS = ("target", "initial", "lower", "upper")
 
@@ -135,14 +143,15 @@ def load_fit(path: str | Path) -> FitSpec:
             raise doc.error(("fit",), f"fit: {d} does not carry its bench (not a campaign run); give fit.bench")
         bench = parse_bench(TomlFile.load(bt))
         pb = presets.base_preset(bench)
-        if pb is None or bench.robot != "tendon":
+        if pb is None or bench.robot != MEASUREMENTS[measurement]:
             raise doc.error(("fit", "measurement"), f"fit.measurement {measurement}: run {d} is a {bench.robot!r} "
-                                                    f"robot; tip_pose fits tendon robots (models.tendon)")
+                                                    f"robot; {measurement} fits {MEASUREMENTS[measurement]} robots")
         point = json.loads((d / POINT_FILE).read_text(encoding="utf-8")) if (d / POINT_FILE).is_file() else {}
         overrides = (point.get("preset") or {}).get("overrides", {})
         if base is None:
             base = pb
-        runs.append({"dir": str(d), "module": pb[0], "name": pb[1], "overrides": overrides})
+        runs.append({"dir": str(d), "module": pb[0], "name": pb[1], "overrides": overrides, "bench": str(bt),
+                     "measurement": measurement})
     params = []
     known = presets.parameters(*base)
     raw_params = f.get("parameter")
@@ -235,14 +244,116 @@ def run_residuals(run: dict, observations: list[dict], values: dict) -> list[flo
     return out
 
 
+def _window_mean(header: list, rows: list, t: list, column: str, a: float, b: float) -> float:
+    col = header.index(column)
+    vals = [float(rows[i][col]) for i, ti in enumerate(t) if a <= ti <= b and rows[i][col] not in ("", "nan")]
+    if not vals:
+        raise ValueError(f"no {column} samples in [{a:g}, {b:g}] s")
+    return sum(vals) / len(vals)
+
+
+def stiffness_observations(run_dir: str | Path, bench_file: str | Path) -> list[dict]:
+    """Each measure_stiffness of a rod-driven run: plant inputs (slider positions, SMA temperatures and
+    currents) over the unloaded and loaded windows, the load and the measured deflection."""
+    from protocol.bench_file import load_bench
+
+    run_dir = Path(run_dir)
+    bench = load_bench(bench_file)
+    s = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    with open(run_dir / "signals.csv", newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        rows = list(reader)
+    t = [float(r[0]) for r in rows]
+    by_role = {d.role: d.name for d in bench.devices}
+    motors = [f"{by_role[f'rod:{m}:{j}']}.position[m]" for m in (1, 2) for j in (1, 2, 3)]
+    smas = [by_role.get(f"sma:{m}") for m in (1, 2)]
+    period = bench.of_class("tracker")[0].status_period_s
+    steps = {(st["label"], json.dumps(st.get("bindings", {}), sort_keys=True)): st for st in s.get("steps", [])
+             if st.get("type") == "measure_stiffness"}
+    out = []
+    for m in (s.get("metrics") or {}).get("stiffness", []):
+        st = steps.get((m["label"], json.dumps(m.get("bindings", {}), sort_keys=True)))
+        if st is None:
+            continue
+        n0, n1 = m.get("samples", [25, 25])
+        windows = ((st["t_start_s"], st["t_start_s"] + n0 * period), (st["t_end_s"] - n1 * period, st["t_end_s"]))
+
+        def inputs(a, b):
+            d = [_window_mean(header, rows, t, c, a, b) for c in motors]
+            temps = [_window_mean(header, rows, t, f"{n}.temperature[degC]", a, b) if n else 20.0 for n in smas]
+            amps = [_window_mean(header, rows, t, f"{n}.current[A]", a, b) if n else 0.0 for n in smas]
+            return d + temps + amps
+
+        out.append({"step": m.get("name"), "bindings": m.get("bindings", {}), "force_n": list(m["force_n"]),
+                    "before": inputs(*windows[0]), "after": inputs(*windows[1]),
+                    "deflection_m": [a - b for a, b in zip(m["tip_loaded_m"], m["tip_before_m"])]})
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _plant(bench_file: str, module: str, name: str, overrides_json: str):
+    """The simulator's plant of a bench with the preset overrides (a Simulator on a private virtual bus)."""
+    import os
+
+    from firmware_sim.simulator import Simulator
+    from protocol.bench_file import parse_bench
+    from protocol.clock import SimClock
+    from protocol.transport import BusConfig, open_bus
+
+    from host.campaign import presets
+
+    doc = TomlFile.load(bench_file)
+    derived = presets.register_override(module, name, json.loads(overrides_json))
+    bench = parse_bench(TomlFile(doc.path, doc.text, {**doc.data, "plant": {**doc.data.get("plant", {}),
+                                                                          "model_preset": derived}}))
+    bus = open_bus(BusConfig("virtual", f"vsbench-fit-{os.getpid()}-{next(_plant_ids)}"))
+    atexit.register(bus.shutdown)       # the plant lives as long as the process (cached)
+    return Simulator(bench, bus, SimClock(), seed=0).plant
+
+
+_plant_ids = itertools.count()
+
+
+def stiffness_residuals(run: dict, observations: list[dict], values: dict) -> list[float]:
+    """Model minus measured deflection (mm, x y z per stiffness measurement) of one rod-driven run."""
+    import numpy as np
+
+    overrides = {**run["overrides"], **values}
+    plant = _plant(run["bench"], run["module"], run["name"], json.dumps(overrides, sort_keys=True))
+    out = []
+    for ob in observations:
+        before = np.asarray(ob["before"], float)
+        cold = before.copy()
+        cold[6:8] = -1e3              # below ambient: no clamp friction, the lock reference is released
+        plant.solve(cold, np.zeros(3), None)
+        unloaded = plant.solve(before, np.zeros(3), None)
+        loaded = plant.solve(np.asarray(ob["after"], float), np.asarray(ob["force_n"], float), unloaded)
+        d = np.asarray(loaded.tip_position) - np.asarray(unloaded.tip_position)
+        out += [1e3 * (float(d[i]) - float(ob["deflection_m"][i])) for i in range(3)]
+    return out
+
+
+def observations_of(run: dict) -> list[dict]:
+    if run.get("measurement") == "stiffness":
+        return stiffness_observations(run["dir"], run["bench"])
+    return pose_observations(run["dir"])
+
+
+def residuals_of(run: dict, observations: list[dict], values: dict) -> list[float]:
+    if run.get("measurement") == "stiffness":
+        return stiffness_residuals(run, observations, values)
+    return run_residuals(run, observations, values)
+
+
 def fit(spec: FitSpec, client) -> dict:
     """Least squares over every run (residual evaluations mapped over ``client``'s workers)."""
     import numpy as np
     from scipy.optimize import least_squares
 
-    obs = [pose_observations(r["dir"]) for r in spec.runs]
+    obs = [observations_of(r) for r in spec.runs]
     if not any(obs):
-        raise ValueError("no run has a measure_pose step to fit")
+        raise ValueError(f"no run has a measurement to fit ({spec.measurement})")
     runs_f = client.scatter(spec.runs, broadcast=True)
     obs_f = client.scatter(obs, broadcast=True)
     scale = np.array([p.initial for p in spec.parameters])
@@ -251,7 +362,7 @@ def fit(spec: FitSpec, client) -> dict:
 
     def residuals(x):
         values = {p.name: float(v) for p, v in zip(spec.parameters, x * scale)}
-        futs = client.map(run_residuals, runs_f, obs_f, [values] * len(spec.runs), pure=False)
+        futs = client.map(residuals_of, runs_f, obs_f, [values] * len(spec.runs), pure=False)
         parts = client.gather(futs)
         evaluations[0] += 1
         per_run[:] = parts

@@ -4,7 +4,7 @@ written to DIR/results.parquet and DIR/results.csv (atomically: a reader never s
 Metrics of a run: every number at the top of ``summary.json`` ``metrics`` (rise_time_s, overshoot_pct, ...),
 each stiffness table ``stiffness_n_per_m_by_<var>`` as ``stiffness_n_per_m_by_<var>[<value>]`` and its ratio to
 the table's first value as ``stiffness_ratio_by_<var>[<value>]`` (the 0 A -> 2 A stiffness ratio of the SMA
-sequence is ``stiffness_ratio_by_current[2.0]``), each measured tip pose as ``tip_m_by_step[<step>].x|y|z``,
+sequence is ``stiffness_ratio_by_current[2]``), each measured tip pose as ``tip_m_by_step[<step>].x|y|z``,
 and the run's own ``duration_s``, ``frames`` and ``late_cycles``.
 """
 from __future__ import annotations

@@ -217,3 +217,40 @@ def test_example_campaigns_validate(name):
     if name == "yang-sma-monte-carlo":
         mu = [p.axes["preset.friction_coefficient"] for p in camp.points]
         assert 0.8 < min(mu) < 1.0 < max(mu) < 1.25 and len(set(mu)) == 32
+
+
+def test_an_aborted_run_is_a_row_with_its_status_and_counts_as_complete(tmp_path):
+    from host.campaign.worker import completed_row, run_point
+
+    text = HEAD.replace("seeds = [0, 1]", "seeds = [3]") + \
+        '[[campaign.vary]]\ntarget = "sequence.steps.step.timeout_s"\nvalues = [0.3]\n'
+    camp = load_campaign(write(tmp_path, text), version="t")
+    (point,) = camp.points
+    out = tmp_path / "out"
+    row = run_point(point.payload(), str(out), None, False)
+    assert row["status"] == "aborted" and "timeout" in row["reason"]
+    assert row["sequence.steps.step.timeout_s"] == 0.3 and row["seed"] == 3
+    assert completed_row(out, point.key) == row                   # a rerun skips it: its row is the result
+    assert (out / "runs" / point.key / "summary.json").is_file()
+    assert not list((out / "incomplete").iterdir())               # staged, then moved in one rename
+
+
+def test_out_dir_never_takes_a_recorded_run_or_another_campaign(tmp_path):
+    from host.campaign.execute import CampaignDirError, check_out_dir
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.json").write_text("{}")
+    with pytest.raises(CampaignDirError, match="recorded run"):
+        check_out_dir(run, "t")
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "campaign.json").write_text('{"spec": {"name": "someone-else"}}')
+    with pytest.raises(CampaignDirError, match="holds campaign 'someone-else'"):
+        check_out_dir(other, "t")
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    with pytest.raises(CampaignDirError, match="not empty"):
+        check_out_dir(foreign, "t")
+    check_out_dir(tmp_path / "new", "t")          # absent: fine
