@@ -1,8 +1,9 @@
 """The simulator's routing of CANopen frames: which received frames belong to the bench's CANopen nodes.
 
 A frame goes to the CANopen nodes (never to the project's codec, so it is never counted malformed) when
-its COB-ID is one of theirs: NMT 0x000, a node's SYNC COB-ID (0x1005), any function code of a node id
-(EMCY, PDO 1-4, SDO, heartbeat: 0x080..0x77F + node), an RPDO COB-ID remapped elsewhere by SDO, or the
+its COB-ID is one of theirs: NMT 0x000, a node's SYNC COB-ID (0x1005), a service of a node id in the CiA 301
+predefined connection set (EMCY, PDO 1-4, SDO, heartbeat; ``protocol.canopen_ids``, the set the bench
+loader checks against the project's identifiers), an RPDO COB-ID remapped elsewhere by SDO, or the
 heartbeat of a producer a node consumes (0x1016) or of the host (0x700 + the host's CiA 301 node id).
 Each node then acts on what it listens to.  The canopen library is imported only when the bench has
 CANopen entries.
@@ -10,8 +11,7 @@ CANopen entries.
 from __future__ import annotations
 
 from protocol.canopen_config import DEFAULT_HOST_NODE_ID
-
-FUNCTION_CODES = tuple(range(0x080, 0x780, 0x080))     # EMCY .. heartbeat, + node id
+from protocol.canopen_ids import NODE_SERVICES
 
 
 class CanopenRouter:
@@ -41,7 +41,7 @@ class CanopenRouter:
         self.host_node_id = int(getattr(bench, "host_node_id", DEFAULT_HOST_NODE_ID))
         self._static = {0x000}
         for n in ids:
-            self._static.update(code + n for code in FUNCTION_CODES)
+            self._static.update(base + n for base in NODE_SERVICES.values())
         self._static.add(0x700 + self.host_node_id)
 
     def __bool__(self) -> bool:
