@@ -205,6 +205,11 @@ def test_limits_refused_with_the_named_emcy_and_nothing_actuated(board):
     c.send("MOTOR2_COMMAND", mode=1, seq=9, position_setpoint=0.0005)
     r = c.wait_for(lambda r: r.name == "MOTOR2_STATUS" and abs(r.signals["position"] - 0.0005) < 1e-6, 2.0)
     assert r is not None and c.latest("MOTOR2_STATUS2")["seq"] == 9
+    t = c.send("LOCK3_COMMAND", lock=1)                                   # 90 degrees at 10.47 rad/s: 0.15 s
+    moving = c.wait_for(lambda r: r.name == "LOCK3_STATUS" and r.signals["moving"] == 1, 1.0, t)
+    locked = c.wait_for(lambda r: r.name == "LOCK3_STATUS" and r.signals["locked"] == 1, 1.0, t)
+    assert moving is not None and locked is not None and 0.08 < locked.t - t < 0.6
+    assert locked.signals["commanded"] == 1 and locked.signals["position"] == pytest.approx(1.5708, abs=0.02)
     c.heartbeat(False)
 
 
