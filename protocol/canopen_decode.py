@@ -10,8 +10,6 @@ from the ``canopen`` library (NMT states and commands, EMCY descriptions, SDO ab
 """
 from __future__ import annotations
 
-import struct
-
 from protocol import canopen_ids as ids
 from protocol.codec import Frame
 
@@ -136,7 +134,3 @@ def format_canopen(frame: Frame) -> str:
     for k, v in frame.signals.items():
         parts.append(f"{k}={v!r}" if isinstance(v, str) and " " in v else f"{k}={v}")
     return f"{frame.name} " + " ".join(parts)
-
-
-def unpack_i16(data: bytes, position: int) -> int:
-    return struct.unpack_from("<h", data, 2 * position)[0]

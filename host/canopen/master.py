@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import can
 
-from protocol.canopen_arming import encode, writes_for_node
 from host.canopen.emcy import decode_emcy
 from host.canopen.sdo import ClockedSdoClient, SdoTransfer
 from protocol import canopen_ids as ids
+from protocol.canopen_arming import encode, writes_for_node
 from protocol.canopen_od import load_od
 
 NMT_BOOTUP, NMT_STOPPED, NMT_OPERATIONAL, NMT_PREOP = 0x00, 0x04, 0x05, 0x7F
@@ -178,7 +178,7 @@ class CanopenMaster:
         if not link.configured and not link.configuring and link.config_error is None:
             if state in (NMT_BOOTUP, NMT_PREOP):
                 link.start_configuration(t)
-            elif self_due(link, t):
+            elif _preop_due(link, t):
                 link._preop_sent_t = t
                 self.send(ids.NMT, bytes([NMT_CS["PREOP"], link.node_id]))
         return events + self._refresh_states(link, t)
@@ -253,7 +253,7 @@ class CanopenMaster:
                 self.send(ids.NMT, bytes([cs, link.node_id]))
 
 
-def self_due(link: CanopenLink, t: float) -> bool:
+def _preop_due(link: CanopenLink, t: float) -> bool:
     return link._preop_sent_t is None or t - link._preop_sent_t >= PREOP_RETRY_S
 
 

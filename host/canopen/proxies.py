@@ -130,9 +130,6 @@ class CanopenProxyMixin:
         self._host_params[param] = v
         return v
 
-    def columns(self) -> list[tuple[str, str]]:
-        return super().columns()
-
 
 class Cia402MotorProxy(CanopenProxyMixin, MotorProxy):
     """A motor on a CiA 402 drive, in profile position (pp) or cyclic synchronous position (csp).
@@ -183,7 +180,7 @@ class Cia402MotorProxy(CanopenProxyMixin, MotorProxy):
         self.last_command_t = self.node.clock.now()
 
     def refresh(self, now: float, period_s: float) -> None:
-        """Nothing to re-send: the control cycle sends RPDO1 every cycle (csp) or on every change (pp)."""
+        """Nothing to re-send: the control cycle sends RPDO1 (controlword and target) every cycle."""
 
     def safe(self) -> None:
         self.want = "quickstop"

@@ -10,10 +10,10 @@ from benchfiles import drive, loadcell, regulator, write
 from canopen.sdo.exceptions import SdoAbortedError
 from canopen_peer import Peer
 
-from protocol.canopen_arming import writes_for_node
 from host.devices import CommandError
 from host.node import HostNode
 from protocol.bench_file import load_bench
+from protocol.canopen_arming import writes_for_node
 from protocol.clock import SimClock
 from protocol.transport import BusConfig, open_bus
 
@@ -187,7 +187,7 @@ def test_lost_sdo_frames_are_retried(tmp_path):
 
     r = Rig(tmp_path, drive(), peer_hook=lossy)
     try:
-        r.spin(3.0)
+        r.spin(1.5)
         done = [e for e in r.events if e.kind == "canopen_configured"]
         assert r.node.proxies["rod11"].state == "PREOP" and done and done[0].detail["sdo_retries"] >= 5
     finally:

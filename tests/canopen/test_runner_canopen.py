@@ -6,9 +6,9 @@ import itertools
 import json
 
 import can
-
 from benchfiles import drive, loadcell, write
 from canopen_peer import Peer
+
 from host.node import HostNode
 from host.run import Runner
 from host.rundir import RunDir
@@ -26,7 +26,7 @@ name = "out"
 setpoints = { "rod:rod11" = 0.01 }
 tolerance_m = 1e-4
 timeout_s = 5.0
-settle_s = 2.0
+settle_s = 1.0
 """
 
 
@@ -65,9 +65,9 @@ def test_move_completes_and_ends_in_quick_stop(tmp_path):
 
 def test_following_error_emcy_aborts_with_the_fault_named(tmp_path):
     def fault(peer, rogue, t):
-        if t >= 1.5 and peer.devices[1].state != "FAULT":
+        if t >= 1.0 and peer.devices[1].state != "FAULT":
             peer.devices[1].fault(0x8611)
-    result, peer, events, _ = run(tmp_path, fault)
+    result, _, events, _ = run(tmp_path, fault)
     assert result.aborted and "FOLLOWING_ERROR" in result.reason and "rod11" in result.reason
     emcy = next(e for e in events if e["type"] == "emcy")
     assert emcy["fault"] == "FOLLOWING_ERROR" and emcy["emcy_code"] == "0x8611"
@@ -78,10 +78,10 @@ def test_bus_off_aborts_the_run_and_names_it(tmp_path):
     sent = []
 
     def bus_off(peer, rogue, t):
-        if t >= 1.5 and not sent:
+        if t >= 1.0 and not sent:
             sent.append(t)
             rogue.send(can.Message(arbitration_id=0x040, data=bytes(8), is_error_frame=True))
-    result, peer, events, node = run(tmp_path, bus_off)
+    result, _, events, node = run(tmp_path, bus_off)
     assert result.aborted and result.reason.startswith("CAN bus-off")
     assert [e["bus_state"] for e in events if e["type"] == "bus_off"] == ["ERROR"]
     assert node.malformed == 0
