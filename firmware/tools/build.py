@@ -84,6 +84,22 @@ def host_build(out_dir: Path = BUILD, force: bool = False) -> tuple[Path, str]:
     return binary, out
 
 
+def host_check_boards(boards, out_dir: Path = BUILD) -> list[str]:
+    """Compile every board's device table with the system compiler (warnings as errors): the names checked."""
+    cc = system_compiler()
+    if cc is None:
+        raise BuildError("no C compiler: install gcc (apt-get install gcc) or set CC")
+    from firmware.tools.board import board_c_source
+
+    work = out_dir / "host" / "boards"
+    work.mkdir(parents=True, exist_ok=True)
+    for board in boards:
+        table = work / f"{board.name}.c"
+        table.write_text(board_c_source(board))
+        _run([cc, *HOST_FLAGS, *(f"-I{p}" for p in INCLUDES), "-c", str(table), "-o", str(table.with_suffix(".o"))])
+    return [b.name for b in boards]
+
+
 # -- cross builds -----------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Target:

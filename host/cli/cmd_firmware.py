@@ -58,10 +58,16 @@ def _build(args) -> int:
         print(f"vsbench firmware build: {exc}", file=sys.stderr)
         return 1
     print(f"host build: {binary} ({'no warnings' if not output else 'compiler said: ' + output})")
+    boards = build.lab_boards()
+    try:
+        names = build.host_check_boards(boards, out_dir)
+    except build.BuildError as exc:
+        print(f"vsbench firmware build: {exc}", file=sys.stderr)
+        return 1
+    print(f"board tables: {', '.join(names)} (system compiler, no warnings)")
     if not args.cross:
         return 0
     failed = False
-    boards = build.lab_boards()
     for target, t in build.TARGETS.items():
         ok, why = build.cross_available(target)
         if not ok:

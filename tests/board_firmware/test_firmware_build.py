@@ -53,6 +53,7 @@ def test_vsbench_firmware_build_succeeds_with_no_warnings(tmp_path):
     r = _vsbench("firmware", "build", "--force", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert "(no warnings)" in r.stdout
+    assert "board tables: isbister-endoscope, yang-sma-drivers, sun-erem-locks (system compiler, no warnings)" in r.stdout
     binary = tmp_path / "host" / build.HOST_BINARY
     assert binary.exists()
     again = _vsbench("firmware", "build", "--out", str(tmp_path))         # nothing changed: no rebuild
