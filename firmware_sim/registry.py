@@ -22,14 +22,19 @@ FIRMWARE = {"daq": DaqFirmware, "loadcell": LoadCellFirmware, "regulator": Regul
 def make_firmware(bench, entry, spec, codec, seed: int, t0: float = 0.0):
     """The firmware object of one bench device; its RNG stream depends only on (seed, device index)."""
     table = Table(bench.source, ("devices", entry.index, "model"), entry.model)
-    natnet = getattr(entry, "driver", "vsbench") == "natnet"
-    if natnet:
+    driver = getattr(entry, "driver", "vsbench")
+    host_side = None
+    if driver == "natnet":
         from firmware_sim.natnet_tracker import NatNetModel, NatNetTrackerFirmware
-    model = NatNetModel.parse(table) if natnet else PARSERS[entry.device_class](table)
+        host_side = (NatNetModel, NatNetTrackerFirmware)
+    elif driver == "ndi":
+        from firmware_sim.ndi_tracker import NdiModel, NdiTrackerFirmware
+        host_side = (NdiModel, NdiTrackerFirmware)
+    model = host_side[0].parse(table) if host_side else PARSERS[entry.device_class](table)
     table.done()
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(entry.index)]))
-    if natnet:
-        return NatNetTrackerFirmware(entry, spec, codec, rng, model, t0, bench=bench)
+    if host_side:
+        return host_side[1](entry, spec, codec, rng, model, t0, bench=bench)
     if getattr(entry, "driver", "vsbench") in ("cia402", "cia401"):     # a CANopen device: its own firmware
         from firmware_sim.canopen.factory import canopen_firmware_class
 

@@ -4,6 +4,8 @@
                 [--bitrate B] [--seed N] [--duration S] [--faults FILE] [--substep S] [--log FILE.blf]
                 [--natnet-port P]     # a bench tracker with driver "natnet": its NatNet server on 127.0.0.1
 
+A bench tracker with driver "ndi" is played as an NDI Aurora on a pty, linked at its serial_port.
+
 Prints one line ``vsbench sim: ready <bench> on <interface> <channel> (<n> devices)`` on stderr once the
 bus is open; SIGINT/SIGTERM stop cleanly (bus shut down, log flushed).  Exit 2 on bad arguments or files.
 """
@@ -80,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
         stop.set()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    aurora_links: list = []
     try:
         try:
             sim = Simulator(bench, bus, RealClock(), seed=args.seed, faults=args.faults, substep_s=args.substep,
@@ -87,10 +90,21 @@ def run(args: argparse.Namespace) -> int:
         except FileError as exc:
             return usage(str(exc))
         try:
-            natnet = [f"natnet {fw.attach_udp(args.natnet_port, args.natnet_port and args.natnet_port + 1)}"
+            served = [f"natnet {fw.attach_udp(args.natnet_port, args.natnet_port and args.natnet_port + 1)}"
                       for fw in sim.devices.values() if hasattr(fw, "attach_udp")]
         except OSError as exc:
             return usage(f"NatNet server on 127.0.0.1: {exc}")
+        from firmware_sim.ndi_tracker import link_serial_port, unlink_serial_port
+
+        for fw in [fw for fw in sim.devices.values() if hasattr(fw, "attach_pty")]:   # an ndi tracker: an Aurora
+            pty = fw.attach_pty()
+            try:
+                link_serial_port(fw.host_config.serial_port, pty)
+            except OSError as exc:
+                fw.close()
+                return usage(f"NDI Aurora: {exc}")
+            aurora_links.append((fw, fw.host_config.serial_port, pty))
+            served.append(f"ndi {fw.host_config.serial_port} -> {pty}")
         if args.rt_priority is not None:
             import os
             try:
@@ -98,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
             except (PermissionError, OSError, AttributeError) as exc:
                 print(f"vsbench sim: warning: --rt-priority not applied ({exc}); normal scheduling", file=sys.stderr)
         print(f"vsbench sim: ready {bench.name} on {cfg.interface} {cfg.channel} ({len(sim.devices)} devices)"
-              + "".join(f", {n} on 127.0.0.1" for n in natnet),
+              + "".join(f", {n}" + (" on 127.0.0.1" if n.startswith("natnet") else "") for n in served),
               file=sys.stderr, flush=True)
         sim.run(stop, duration=args.duration)
         print(f"vsbench sim: stopped after {sim.t - sim.t0:.3f} s, {sim.frames_sent} frames sent, "
@@ -107,6 +121,9 @@ def run(args: argparse.Namespace) -> int:
                  if getattr(bus, "frames_not_forwarded", 0) else ""), file=sys.stderr)
         return 0
     finally:
+        for fw, link, pty in aurora_links:
+            fw.close()
+            unlink_serial_port(link, pty)
         for s, h in old.items():
             signal.signal(s, h)
         bus.shutdown()
