@@ -56,8 +56,9 @@ def test_vsbench_firmware_build_succeeds_with_no_warnings(tmp_path):
     assert "board tables: isbister-endoscope, yang-sma-drivers, sun-erem-locks (system compiler, no warnings)" in r.stdout
     binary = tmp_path / "host" / build.HOST_BINARY
     assert binary.exists()
+    built = binary.stat().st_mtime_ns
     again = _vsbench("firmware", "build", "--out", str(tmp_path))         # nothing changed: no rebuild
-    assert again.returncode == 0 and binary.stat().st_mtime_ns == binary.stat().st_mtime_ns
+    assert again.returncode == 0 and binary.stat().st_mtime_ns == built
 
 
 @pytest.mark.parametrize("target", list(build.TARGETS))
