@@ -40,7 +40,8 @@ def bus_view(tmp_path_factory):
     from protocol.clock import RealClock
     from protocol.transport import BusConfig, open_bus
 
-    bench = load_bench(standin_bench(tmp_path_factory.mktemp("bench")))
+    bench_path = standin_bench(tmp_path_factory.mktemp("bench"))
+    bench = load_bench(bench_path)
     channel = f"view-api-{uuid.uuid4().hex[:10]}"
     cfg = BusConfig("virtual", channel)
     clock = RealClock()
@@ -59,7 +60,7 @@ def bus_view(tmp_path_factory):
             assert time.monotonic() < end, f"devices not all in PREOP: {witness.snapshot()}"
             time.sleep(0.05)
         yield {"bench": bench, "server": server, "watcher": watcher, "witness": witness, "sim": sim,
-               "base": server.url.split("/?")[0]}
+               "base": server.url.split("/?")[0], "bench_path": bench_path, "channel": channel}
     finally:
         server.close()
         watcher.close()
@@ -166,6 +167,40 @@ def test_token_on_every_request_when_bound_beyond_loopback(bus_view):
         server.close()
     # a DNS-rebinding page reaches a loopback server under a foreign Host name: refused
     assert request(bus_view["base"] + "/api/state", headers={"Host": "evil.example"})[0] == 403
+
+
+def test_vsbench_view_watches_the_bus(bus_view, capsys):
+    """The CLI: ``vsbench view --bench FILE --interface virtual --channel C`` on the fixture's bus prints the
+    URL with its token and serves the devices it hears."""
+    from host.cli.main import main
+
+    got = {}
+
+    def serve():
+        got["code"] = main(["view", "--bench", str(bus_view["bench_path"]), "--interface", "virtual", "--channel",
+                            bus_view["channel"], "--port", "0", "--duration", "2.5"])
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    end = time.monotonic() + 20
+    url = None
+    out = ""
+    while url is None:
+        out += capsys.readouterr().out
+        if "view on " in out:
+            url = out.split("view on ", 1)[1].split()[0]
+        assert time.monotonic() < end, "no 'view on' line"
+        time.sleep(0.05)
+    assert url.startswith("http://127.0.0.1:") and "?token=" in url
+    base = url.split("/?")[0]
+    while True:
+        status, state, _ = request(base + "/api/state")
+        if status == 200 and all(d["state"] == "PREOP" for d in state["devices"]):
+            break
+        assert time.monotonic() < end, (status, state)
+        time.sleep(0.1)
+    assert request(base + "/api/stop", "POST")[0] == 403
+    thread.join(10)
+    assert got["code"] == 0
 
 
 def test_stop_with_the_token_stops_every_device(bus_view):
