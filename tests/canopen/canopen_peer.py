@@ -77,13 +77,16 @@ class PeerDevice:
             return
         bit = 0
         value = int.from_bytes(bytes(data), "little")
+        received = []
         for index, sub, bits in self.mapping(0x1600 + n - 1):
             raw = (value >> bit) & ((1 << bits) - 1)
             bit += bits
             var = self.node.object_dictionary[index]
             var = var[sub] if hasattr(var, "subindices") else var
             self._set_local(index, sub, raw.to_bytes(bits // 8, "little"))
-            self.on_value(index, sub, var.decode_raw(raw.to_bytes(bits // 8, "little")))
+            received.append((index, sub, var.decode_raw(raw.to_bytes(bits // 8, "little"))))
+        for index, sub, v in received:          # a PDO is applied as a whole, then acted on
+            self.on_value(index, sub, v)
 
     def on_value(self, index, sub, value):
         pass

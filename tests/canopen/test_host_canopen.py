@@ -223,3 +223,25 @@ def test_a_silent_node_is_found_by_nmt_reset_communication(tmp_path):
         assert r.node.proxies["rod11"].state == "PREOP" and r.peer.devices[1].get(0x1017, 0) == 100
     finally:
         r.close()
+
+
+def test_profile_position_takes_a_target_on_the_new_set_point_edge(tmp_path):
+    r = Rig(tmp_path, drive(mode="pp"))
+    try:
+        r.arm()
+        dev = r.peer.devices[1]
+        assert dev.get(0x6060, 0) == 1 and dev.get(0x1800, 2) == 255 and dev.get(0x1800, 5) == 10  # event, 10 ms
+        rod = r.node.proxies["rod11"]
+        assert rod.state == "OPERATIONAL"
+        t0 = r.clock.now()
+        rod.move_to(-0.02)
+        r.spin(t0 + 0.1)
+        assert dev.position == round(-0.02 * 2048000.0) and rod.position == pytest.approx(-0.02)
+        cws = [int.from_bytes(m.data[:2], "little") for m in r.frames(0x201, t0)]
+        edge = cws.index(0x3F)                                         # enable + bit 5 + bit 4 (new set-point)
+        assert cws[edge + 1] == 0x2F and all(c & 0x10 == 0 for c in cws[edge + 1:])   # bit 4 raised once
+        with pytest.raises(CommandError, match="needs mode"):
+            rod.set_velocity(0.001)
+        rod.set_velocity(0.0)                                          # hold is accepted
+    finally:
+        r.close()
