@@ -39,7 +39,7 @@ def _start_simulator():
 
     pair = PtyPair()
     proc = subprocess.Popen([sys.executable, "-m", "host.cli.main", "sim", "--bench", str(BENCH), "--interface",
-                             "slcan", "--channel", pair.paths[0], "--duration", "120"], cwd=ROOT,
+                             "slcan", "--channel", pair.paths[0], "--duration", "600"], cwd=ROOT,
                             stderr=subprocess.PIPE, text=True)
 
     def ready() -> str:
