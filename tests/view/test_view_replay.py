@@ -45,7 +45,15 @@ def _value(text):
         return text
 
 
-def test_state_at_a_time_is_the_signals_csv_row(replay, csv_rows):
+def test_replay_of_a_run_directory(replay, csv_rows, run_dir):
+    """One run directory, every check on it (the fixture's run costs seconds: one test, one worker)."""
+    _state_is_the_signals_csv_row(replay, csv_rows)
+    _model_backbone_meets_the_tracker_markers(replay, run_dir)
+    _step_and_events_at_a_time(replay, run_dir)
+    _meta_series_are_the_csv_columns_decimated(replay, csv_rows)
+
+
+def _state_is_the_signals_csv_row(replay, csv_rows):
     header, body = csv_rows
     for k in (0, 7, len(body) // 3, len(body) // 2, len(body) - 1):
         t = float(body[k][0]) + 0.0049            # half a control period after the row: still that row
@@ -60,7 +68,7 @@ def test_state_at_a_time_is_the_signals_csv_row(replay, csv_rows):
     assert replay.state(1e6)["row"] == len(body) - 1 and replay.state(1e6)["finished"]
 
 
-def test_model_backbone_meets_the_tracker_markers(replay, run_dir):
+def _model_backbone_meets_the_tracker_markers(replay, run_dir):
     """The backbone solved by the model at the recorded slider positions and SMA temperatures ends where the
     tracker (an independent, noisy measurement: 1.4 mm RMS) saw marker 0, and passes marker 1 (the end disk of
     module 1)."""
@@ -79,7 +87,7 @@ def test_model_backbone_meets_the_tracker_markers(replay, run_dir):
     assert math.hypot(*replay.state(hold["t_end_s"])["shape_m"][-1][:2]) > 0.01
 
 
-def test_step_and_events_at_a_time(replay, run_dir):
+def _step_and_events_at_a_time(replay, run_dir):
     summary = json.loads((run_dir / "summary.json").read_text())
     move, _, hold = summary["steps"]
     state = replay.state((move["t_start_s"] + move["t_end_s"]) / 2)
@@ -94,7 +102,7 @@ def test_step_and_events_at_a_time(replay, run_dir):
     assert end["reason"] is not None
 
 
-def test_meta_series_are_the_csv_columns_decimated(replay, csv_rows):
+def _meta_series_are_the_csv_columns_decimated(replay, csv_rows):
     from host.view.replay import SERIES_POINTS
 
     header, body = csv_rows
@@ -108,7 +116,7 @@ def test_meta_series_are_the_csv_columns_decimated(replay, csv_rows):
         assert v == _value(body[times.index(t)][col])
 
 
-def test_cli_refuses_bad_input(tmp_path, capsys, run_dir):
+def test_cli_refuses_bad_input(tmp_path, capsys):
     from host.cli.main import main
 
     assert main(["view"]) == 2
@@ -130,8 +138,8 @@ def test_cli_refuses_bad_input(tmp_path, capsys, run_dir):
     (bad / "events.jsonl").unlink()
     assert main(["view", "--run", str(bad)]) == 2
     assert "cannot find the bench" in capsys.readouterr().err
-    assert main(["view", "--run", str(run_dir), "--interface", "virtual", "--channel", "x"]) == 2
-    assert main(["view", "--run", str(run_dir), "--port", "70000"]) == 2
+    assert main(["view", "--run", str(bad), "--interface", "virtual", "--channel", "x"]) == 2
+    assert main(["view", "--run", str(bad), "--port", "70000"]) == 2
     assert main(["run", str(HERE / "short.toml"), "--view", "--view-port", "-1"]) == 2
     assert "--view-port -1" in capsys.readouterr().err
 
