@@ -111,7 +111,7 @@ def board_from_bench(bench, names: list[str] | None = None) -> Board:
                      5: float(p.get("slack_m", 0.0)), 6: -1.0}
         elif e.device_class == "sma":
             th = model.thermal
-            plant = {0: th.resistance_ohm, 1: th.heat_capacity_j_k, 2: th.conductance_w_k, 3: th.ambient_c,
+            plant = {0: th.resistance_ohm, 1: _lumped_heat_capacity(th), 2: th.conductance_w_k, 3: th.ambient_c,
                      4: model.initial_temperature_c if model.initial_temperature_c is not None else th.ambient_c,
                      5: model.supply_voltage_v, 6: model.current_time_constant_s}
         elif e.device_class == "lock":
@@ -123,6 +123,14 @@ def board_from_bench(bench, names: list[str] | None = None) -> Board:
         devices.append(BoardDevice(e, cls.id, words, init, plant))
     _pair_load_cells(devices)
     return Board(bench.name, devices, skipped)
+
+
+def _lumped_heat_capacity(thermal) -> float:
+    """The plant stub's one thermal node (J/K): the model's heat capacity, or for a multi-node network its
+    slowest time constant times its steady conductance (same steady temperature, same slow response)."""
+    if hasattr(thermal, "heat_capacity_j_k"):
+        return float(thermal.heat_capacity_j_k)
+    return float(max(thermal.time_constants_s()) * thermal.conductance_w_k)
 
 
 def _pair_load_cells(devices: list[BoardDevice]) -> None:
