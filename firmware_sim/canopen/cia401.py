@@ -36,6 +36,7 @@ from firmware_sim.sma import SmaDriverFirmware
 
 INT16_MIN, INT16_MAX = -(2 ** 15), 2 ** 15 - 1
 EMCY_CODES = {"SENSOR": 0x5000, "OVER_TEMPERATURE": 0x4210}   # other faults: 0x1000 generic
+EMCY_REPEAT_S = 0.1           # assumed: a persisting channel fault (e.g. a NaN input) repeats its EMCY at most at 10 Hz
 
 
 class Cia401Channel:
@@ -48,6 +49,8 @@ class Cia401Channel:
         super()._init_physics()
         self.co_cfg = self.entry.canopen
         self.module: Cia401Module | None = None
+        self.latched: str | None = None          # a latching fault's name until the module is reset
+        self._emcy_t: dict[str, float] = {}
         self._check_channels()
 
     def _check_channels(self) -> None:
@@ -89,14 +92,25 @@ class Cia401Channel:
             self.module.node.power_on(t)
 
     def raise_fault(self, t: float, name: str, detail: int = 0, value: float = math.nan) -> None:
-        """A channel fault is an EMCY of the module; the channel enters its class's safe state if it latches."""
+        """A channel fault is an EMCY of the module.  A latching one puts the channel in its class's safe
+        state and makes it ignore its outputs until the module is reset (NMT reset node); it is reported once."""
         if self.spec.faults[name].latching:
+            if self.latched is not None:
+                return
+            self.latched = name
             self.safe_state()
         self.emcy(t, name, detail, value)
 
     def emcy(self, t: float, name: str, detail: int = 0, value: float = math.nan) -> None:
-        if self.module is not None:
-            self.module.node.emcy(EMCY_CODES.get(name, 0x1000))
+        """EMCY of the module for this channel, at most once per ``EMCY_REPEAT_S`` for the same fault."""
+        if self.module is None or t - self._emcy_t.get(name, -math.inf) < EMCY_REPEAT_S:
+            return
+        self._emcy_t[name] = t
+        self.module.node.emcy(EMCY_CODES.get(name, 0x1000))
+
+    def clear_latch(self) -> None:
+        self.latched = None
+        self._emcy_t.clear()
 
     # -- channel values --------------------------------------------------------------------------
     def input_value(self, role: str) -> float:
@@ -214,10 +228,13 @@ class Cia401Module(NodeApplication):
     def write_object(self, t: float, index: int, subindex: int, value) -> None:
         if index == 0x6411 and subindex in self.outputs:
             ch, role = self.outputs[subindex]
-            ch.apply_output(role, ch.co_cfg.from_raw(role, value))
+            if ch.latched is None:                       # a channel in a latched fault keeps its safe state
+                ch.apply_output(role, ch.co_cfg.from_raw(role, value))
 
     def on_reset_application(self, t: float) -> None:
         for ch in self.channels:
+            ch.clear_latch()
+            ch.config = dict(ch.power_on_config)        # the channel's own settings back to power-on
             ch._reset_physics_outputs()
             ch.safe_state()
         self._update_states()

@@ -124,3 +124,16 @@ def test_an_analog_output_commands_the_sma_driver_current_and_its_monitor_reads_
     rig.send(0x300 + MODULE_NODE, struct.pack("<4h", 0, 0, 0, 0))   # RPDO2: outputs 1..4 to 0
     rig.run(0.02)
     assert sma.current_a == 0.0 and not sma.enabled
+    sma.config["overtemp_limit"] = sma.temperature_c + 0.5        # an over-temperature: latched, reported once
+    module.sdo[0x6411][3].raw = round(2.0 / amps_per_count)
+    rig.run(0.5)
+    codes = [int.from_bytes(m.data[:2], "little") for m in rig.of(0x80 + MODULE_NODE)]
+    assert codes == [0x4210] and sma.current_a == 0.0
+    module.sdo[0x6411][3].raw = round(1.0 / amps_per_count)      # ignored while latched
+    rig.run(0.05)
+    assert sma.current_a == 0.0
+    rig.nmt(0x81, MODULE_NODE)                                    # reset node clears the latch
+    rig.run(0.1)
+    module.sdo[0x6411][3].raw = round(0.5 / amps_per_count)
+    rig.run(0.05)
+    assert abs(sma.current_a - 0.5) < 1e-3
