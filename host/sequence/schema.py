@@ -178,11 +178,18 @@ STEPS: dict[str, dict[str, F]] = {
         "label": F("text", default=None),
     },
     "register_tracker": {
-        "using": F("text", "base_markers", choices=("base_markers",),
-                   help="the base rigid body's markers against their base-frame positions ([devices.tracker])"),
-        "average_s": F("number", 1.0, "s", 0.05, 60.0, help="markers averaged over this time"),
+        "using": F("text", "base_markers", choices=("base_markers", "tip_poses"),
+                   help="base_markers: the base rigid body's markers against their base-frame positions "
+                        "([devices.tracker]); tip_poses: the tip at each pose against the model's tip at the "
+                        "measured tensions"),
+        "average_s": F("number", 1.0, "s", 0.05, 60.0, help="markers (or the tip at each pose) averaged over this"),
         "fit_scale": F("bool", False, help="fit a scale too (a tracker calibrated in other units)"),
-        "max_residual_m": F("number", 0.002, "m", 1e-6, 0.1, help="abort if any marker's residual exceeds this"),
+        "max_residual_m": F("number", 0.002, "m", 1e-6, 0.1, help="abort if any point's residual exceeds this"),
+        "roles": F("roles", default=None, classes=("motor",), help="tip_poses: the motors moved"),
+        "pose_setpoints_m": F("numbers", default=None, unit="m",
+                              help="tip_poses: one setpoint per role for each pose, pose after pose (>= 3 poses)"),
+        "settle_s": F("number", 0.5, "s", 0.0, 600.0, help="tip_poses: wait at each pose before averaging"),
+        "timeout_s": F("number", 20.0, "s", 0.01, 3600.0, help="tip_poses: to reach each pose"),
     },
     "sweep": {
         "variable": F("text"),

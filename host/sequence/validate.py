@@ -308,10 +308,9 @@ class _Validator:
                 raise self.fail((*kp, "delta_pa"), f"{what}: field delta_pa: bench has no contractile "
                                                    f"regulator (roles pam:c*)")
         if stype == "register_tracker":
-            trackers = b.of_class("tracker")
-            if not trackers or trackers[0].on_bus or "base_markers_m" not in trackers[0].tracker:
-                raise self.fail(kp, f"{what}: registering needs a host-side tracker (driver natnet, ndi or qtm) "
-                                    f"with base_markers_m in its [devices.tracker]")
+            from host.run.tracker_registration import check_register_tracker
+
+            check_register_tracker(self, b, fields, kp, what)
         if stype == "measure_pose" and not b.of_class("tracker"):
             raise self.fail(kp, f"{what}: measuring the pose needs a tracker on the bench")
         if stype in ("measure_stiffness",):

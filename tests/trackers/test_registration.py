@@ -64,3 +64,35 @@ average_s = 0.5
     tip = np.array(summary["metrics"]["poses"][0]["tip_m"])
     truth = np.array(sim.devices["tracker"].markers_true[0])
     assert np.linalg.norm(tip - truth) < 3 * 0.105e-3          # within 3 sigma of the OptiTrack's noise
+
+
+def test_register_tracker_from_tip_poses_against_the_model(tmp_path):
+    """The robot bent through 5 poses (tendons pulled 3 mm: the tip spans +-21 mm); the model's tip at the measured
+    tensions against the tracker's.  No tare: taring under the rest pose's gravity tension (0.07 N on the top
+    tendon) would bias the model's rest tip by 1.8 mm."""
+    bench = bench_variant(tmp_path, drop_frame=True)
+    seq = write_sequence(tmp_path, bench, """
+[[steps]]
+type = "register_tracker"
+name = "register"
+using = "tip_poses"
+roles = ["tendon:1", "tendon:2", "tendon:3"]
+pose_setpoints_m = [0.0, 0.0, 0.0,  0.003, 0.0, 0.0,  0.0, 0.003, 0.0,  0.0, 0.0, 0.003,  0.0015, 0.0015, 0.0]
+average_s = 0.3
+settle_s = 0.3
+
+[[steps]]
+type = "measure_pose"
+name = "tip-after"
+average_s = 0.3
+""")
+    result, sim, summary, events = run_embedded(seq, tmp_path / "run")
+    assert result.ok, result.reason
+    reg = json.loads((tmp_path / "run" / "tracker_registration.json").read_text())
+    assert reg["using"] == "tip_poses" and reg["poses"] == 5 and len(reg["residuals_m"]) == 5
+    assert _angle_between_deg(np.array(reg["tracker_from_base"]["rotation"]), _rz(30.0)) < 0.5
+    assert np.allclose(reg["tracker_from_base"]["offset_m"], [0.050, -0.020, 0.010], atol=0.5e-3)
+    assert len([e for e in events if e["type"] == "registration_pose"]) == 5
+    tip = np.array(summary["metrics"]["poses"][0]["tip_m"])            # at the last pose, registered
+    truth = np.array(sim.devices["tracker"].markers_true[0])
+    assert np.linalg.norm(tip - truth) < 3 * 0.105e-3

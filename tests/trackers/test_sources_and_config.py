@@ -104,3 +104,30 @@ def test_a_host_side_tracker_is_not_on_the_bus_budget():
     bench = load_bench(OPTITRACK)
     assert not bench.device("tracker").on_bus
     assert not [s for s in bench.budget().streams if s.name.startswith("tracker.")]
+
+
+@pytest.mark.parametrize("fields, message", [
+    ('using = "tip_poses"\nroles = ["tendon:1"]\npose_setpoints_m = [0.0, 0.001]',
+     "2 values are not 3 or more poses of 1 setpoints"),
+    ('using = "tip_poses"\nroles = ["tendon:1"]\npose_setpoints_m = [0.0, 0.001, 0.5]', "outside [-0.005, 0.02] m"),
+    ('using = "tip_poses"', "needs roles and pose_setpoints_m"),
+    ('using = "poses"', "is not one of base_markers, tip_poses"),
+])
+def test_bad_register_tracker_steps_are_refused_with_file_and_line(tmp_path, fields, message):
+    from host.sequence import load_sequence
+
+    seq = tmp_path / "seq.toml"
+    seq.write_text(f'[sequence]\nname = "s"\nbench = "{OPTITRACK}"\n\n[[steps]]\ntype = "register_tracker"\n{fields}\n')
+    with pytest.raises(FileError) as err:
+        load_sequence(seq)
+    assert message in str(err.value) and "seq.toml:" in str(err.value)
+
+
+def test_register_tracker_needs_a_host_side_tracker(tmp_path):
+    from host.sequence import load_sequence
+
+    seq = tmp_path / "seq.toml"
+    native = OPTITRACK.parent / "isbister-endoscope.toml"
+    seq.write_text(f'[sequence]\nname = "s"\nbench = "{native}"\n\n[[steps]]\ntype = "register_tracker"\n')
+    with pytest.raises(FileError, match="needs a host-side tracker"):
+        load_sequence(seq)
