@@ -11,7 +11,11 @@ CiA 301 NMT to them; the master's SDO, heartbeat and per-cycle work (CiA 402 ste
 ``service``.  Error frames (SocketCAN) are bus events (``bus_error``: python-can ``BusState`` PASSIVE /
 ERROR for bus-off), not malformed frames; a bus-off is reported once as ``bus_off``.
 
-Every frame sent and received goes to the FrameLog.  Malformed frames (any ProtocolError on decode) are
+Every frame sent and received goes to the FrameLog.  Its timestamps: on the simulated clock the clock's
+time; in real time the wall clock (epoch s): received frames keep the interface's receive time (on
+SocketCAN the kernel's), sent frames the time they were handed to the bus, so the log's header holds the
+wall-clock start of the run and latencies can be read between the two directions.  Malformed frames
+(any ProtocolError on decode) are
 counted in ``node.malformed`` and dropped, never dispatched.  Supervision (``check``): a device whose
 last frame is older than ``lost_factor`` (3) of its heartbeat periods, or whose last heartbeat is older
 than twice that, is lost; a heartbeat counter that
@@ -20,6 +24,7 @@ heartbeat state changes are reported as events.  Times are the injected clock's 
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -85,8 +90,8 @@ class HostNode:
 
     # -- sending -----------------------------------------------------------------------------
     def send(self, msg) -> None:
-        """Send and log one frame (timestamp = clock time)."""
-        msg.timestamp = self.clock.now()
+        """Send and log one frame (timestamp: clock time, or the wall clock in real time)."""
+        msg.timestamp = time.time() if self.clock.is_real_time else self.clock.now()
         try:
             self.bus.send(msg)
         except Exception as exc:  # python-can raises CanError subclasses and OSError
@@ -131,8 +136,8 @@ class HostNode:
                 break
             n += 1
             now = self.clock.now()
-            if real or not msg.timestamp:
-                msg.timestamp = now
+            if not msg.timestamp:
+                msg.timestamp = time.time() if real else now
             self.frames_received += 1
             self.last_rx_t = now
             if self.log is not None:
