@@ -179,6 +179,7 @@ class NatNetSource(TrackerSource):
             self.link.close()
 
     def describe(self) -> dict:
+        bodies = {rb.id_num: rb.name for rb in self.descriptions.rigid_bodies} if self.descriptions else None
         return {"driver": self.driver, "server": f"{self.config.server}:{self.config.command_port}",
                 "server_name": self.server_name, "natnet_version": str(self.version) if self.version else None,
-                "frames": self.frames, "bad_packets": self.bad_packets}
+                "rigid_bodies": bodies, "frames": self.frames, "bad_packets": self.bad_packets}

@@ -85,6 +85,9 @@ class HostTrackerProxy(TrackerProxy):
 
     def _on_frame(self, fr) -> list:
         events = []
+        if self.frames_seen == 0:      # the stream is up: what the tracker says it is, for the run's record
+            events.append(NodeEvent(fr.arrival_t, "tracker_connected", self.name,
+                                    {**self.source.describe(), "period_s": self.config.period_s}))
         if self.lost_since is not None:
             events.append(NodeEvent(fr.arrival_t, "tracker_back", self.name,
                                     {"lost_for_s": round(fr.arrival_t - self.lost_since, 6)}))
