@@ -300,13 +300,17 @@ class _ChannelMixin(CanopenProxyMixin):
     def on_channels(self, t: float) -> None:
         """Class hook: ``self.raw`` has new input values."""
 
-    def output(self, role: str, value_si: float) -> None:
+    def raw_output(self, role: str, value_si: float) -> int:
+        """The raw 16-bit value of an output channel; CommandError when it does not fit (nothing sent)."""
         raw = self.cfg.to_raw(role, value_si)
         if not RAW_I16[0] <= raw <= RAW_I16[1]:
             raise CommandError(f"{self.name}: {value_si:g} on channel {role} is raw {raw}, outside the 16-bit "
                                f"output range")
+        return raw
+
+    def output(self, role: str, value_si: float) -> None:
         pdo, pos = self.slots[role]
-        self.link.send_output(pdo, pos, raw)
+        self.link.send_output(pdo, pos, self.raw_output(role, value_si))
 
     def value(self, role: str) -> float | None:
         raw = self.raw.get(role)
@@ -407,11 +411,12 @@ class Cia401DaqProxy(_ChannelMixin, DaqProxy):
         self._attach()
 
     def send_command(self, **signals) -> None:
-        for key, v in signals.items():
-            if key in self.slots:
-                self.output(key, float(v))
-            elif float(v) != 0.0:
+        for key, v in signals.items():            # every value checked before the first is sent
+            if key not in self.slots and float(v) != 0.0:
                 raise CommandError(f"{self.name}: {key} has no output channel in [devices.canopen] channels")
+        raws = {key: self.raw_output(key, float(v)) for key, v in signals.items() if key in self.slots}
+        for key, raw in raws.items():
+            self.link.send_output(*self.slots[key], raw)
         self.last_command, self.last_command_t = dict(signals), self.node.clock.now()
 
     def on_channels(self, t: float) -> None:

@@ -6,7 +6,7 @@ import itertools
 
 import can
 import pytest
-from benchfiles import drive, loadcell, regulator, write
+from benchfiles import MODULE_EDS, drive, loadcell, regulator, write
 from canopen.sdo.exceptions import SdoAbortedError
 from canopen_peer import Peer
 
@@ -243,5 +243,60 @@ def test_profile_position_takes_a_target_on_the_new_set_point_edge(tmp_path):
         with pytest.raises(CommandError, match="needs mode"):
             rod.set_velocity(0.001)
         rod.set_velocity(0.0)                                          # hold is accepted
+    finally:
+        r.close()
+
+
+SMA_AND_DAQ = f"""
+[[devices]]
+name = "sma1"
+class = "sma"
+role = "sma:1"
+driver = "cia401"
+[devices.params]
+max_current = 2.5
+[devices.canopen]
+node_id = 8
+eds = "{MODULE_EDS}"
+channels = {{ output = 2, monitor = 6 }}
+scale = {{ output = 0.001, monitor = 0.001 }}
+
+[[devices]]
+name = "daq"
+class = "daq"
+role = "daq"
+driver = "cia401"
+[devices.canopen]
+node_id = 8
+eds = "{MODULE_EDS}"
+channels = {{ ai0 = 9, ao0 = 5 }}
+scale = {{ ai0 = 0.00030518, ao0 = 0.00030518 }}
+"""
+
+
+def test_sma_driver_and_daq_channels_on_a_module(tmp_path):
+    r = Rig(tmp_path, SMA_AND_DAQ)
+    try:
+        r.arm()
+        module = r.peer.devices[8]
+        sma, daq = r.node.proxies["sma1"], r.node.proxies["daq"]
+        assert sma.state == daq.state == "OPERATIONAL"
+        sma.set_current(1.25)
+        daq.set_outputs([2.5])
+        module.set_input(6, 1200)
+        module.set_input(9, 16384)
+        r.spin(0.8)
+        assert module.outputs[2] == 1250 and module.outputs[5] == round(2.5 / 0.00030518)
+        assert sma.current_a == pytest.approx(1.2) and sma.status["enabled"] == 1
+        assert daq.analog_input(0) == pytest.approx(16384 * 0.00030518)
+        with pytest.raises(CommandError, match="outside"):
+            sma.set_current(3.0)                                  # above max_current 2.5 A
+        with pytest.raises(CommandError, match="ao1 has no output channel"):
+            daq.set_outputs([1.0, 1.0])
+        r.spin(0.82)
+        assert module.outputs[5] == round(2.5 / 0.00030518)      # nothing of the refused command was sent
+        sma.off()
+        r.spin(0.85)
+        assert module.outputs[2] == 0
     finally:
         r.close()
