@@ -6,8 +6,8 @@ import time
 
 import can
 import pytest
-
 from benchfiles import drive, write
+
 from host.node import HostNode
 from protocol.bench_file import load_bench
 from protocol.clock import RealClock
