@@ -42,7 +42,8 @@ def serial(tmp: Path, seeds: list[int]) -> float:
     return time.perf_counter() - t0
 
 
-def on_dask(client, tmp: Path, seeds: list[int]) -> float:
+def on_dask(client, tmp: Path, seeds: list[int]) -> tuple[float, float]:
+    """(wall time of the campaign, the sum of its runs' own times measured inside the workers)."""
     from host.campaign.execute import execute
 
     camp = campaign(tmp, f"dask-{seeds[0]}", seeds)
@@ -50,7 +51,17 @@ def on_dask(client, tmp: Path, seeds: list[int]) -> float:
     outcome = execute(camp, tmp / f"dask-{seeds[0]}", client=client, progress=False, plots=False)
     wall = time.perf_counter() - t0
     assert outcome.ran == len(seeds) and outcome.failed == 0, outcome
-    return wall
+    return wall, sum(r["wall_s"] for r in outcome.rows)
+
+
+def round_trip(client, n: int = 200) -> float:
+    """Median submit -> result time of an empty task, s (Dask's own cost per task)."""
+    times = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        client.submit(int, k, pure=False).result()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
 
 
 def main() -> int:
@@ -71,6 +82,7 @@ def main() -> int:
         serial(tmp, [10_000])                                    # warm this process
         base = 0
         results: dict[str, list[float]] = {"serial": [], "dask-1": [], "dask-2": []}
+        inside: list[float] = []        # dask-1: the runs' own time inside the worker
         starts = {}
         clients = {}
         for w in (1, 2):
@@ -85,7 +97,11 @@ def main() -> int:
             results["serial"].append(serial(tmp, [base + k for k in range(n)]))
             for w in (1, 2):
                 base += 1000
-                results[f"dask-{w}"].append(on_dask(clients[w][1], tmp, [base + k for k in range(n)]))
+                wall, own = on_dask(clients[w][1], tmp, [base + k for k in range(n)])
+                results[f"dask-{w}"].append(wall)
+                if w == 1:
+                    inside.append(wall - own)
+        empty = round_trip(clients[1][1])
         for cluster, client in clients.values():
             client.close()
             cluster.close()
@@ -95,7 +111,9 @@ def main() -> int:
         print("|---|---|---|---|")
         for k, v in med.items():
             print(f"| {k} | {v:.2f} | {60 * n / v:.1f} | {med['serial'] / v:.2f}x |")
-        print(f"Dask overhead per run (1 worker - serial) / runs: {1e3 * (med['dask-1'] - med['serial']) / n:.0f} ms")
+        print(f"Dask overhead per run: (1 worker - serial) / runs {1e3 * (med['dask-1'] - med['serial']) / n:.0f} ms; "
+              f"(1-worker wall - the runs' own time in the worker) / runs {1e3 * statistics.median(inside) / n:.0f} ms; "
+              f"empty-task round trip {1e3 * empty:.1f} ms")
         print(f"LocalCluster start: 1 worker {starts[1]:.2f} s, 2 workers {starts[2]:.2f} s")
         print(f"all passes: { {k: [round(x, 2) for x in v] for k, v in results.items()} }")
         if args.main:
@@ -114,7 +132,7 @@ def main() -> int:
             wall = time.perf_counter() - t0
             client.close()
             cluster.close()
-            ratios = [r.get("stiffness_ratio_by_current[2.0]") for r in outcome.rows]
+            ratios = [r.get("stiffness_ratio_by_current[2]") for r in outcome.rows]
             print(f"main job Monte Carlo: {len(outcome.rows)} runs on 2 workers in {wall:.1f} s "
                   f"({60 * len(outcome.rows) / wall:.2f} runs/min); 0 A -> 2 A stiffness ratios {ratios}")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")

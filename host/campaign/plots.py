@@ -1,13 +1,13 @@
 """DIR/plots/ of a campaign: each metric against each grid axis (median over seeds and samples, the
 25-75 % band and the min-max range) and, with Monte Carlo axes, each metric's histogram over the samples
-(with every sampled parameter against it when there are few)."""
+and its scatter against every sampled parameter."""
 from __future__ import annotations
 
 import math
 import re
 from pathlib import Path
 
-from host.campaign.results import FIXED_COLUMNS, read_rows
+from host.campaign.results import FIXED_COLUMNS, expand_metrics, read_rows
 
 MAX_METRICS = 16       # plotted per campaign (the table holds them all): the first ones of campaign.metrics
 
@@ -22,7 +22,7 @@ def _slug(text: str) -> str:
 
 def plotted_metrics(rows: list[dict], axes: list[str], chosen) -> list[str]:
     skip = set(FIXED_COLUMNS) | set(axes)
-    names = [m for m in (chosen or sorted({k for r in rows for k in r})) if m not in skip and not m.endswith("*")]
+    names = [m for m in expand_metrics(chosen, {k for r in rows for k in r}) if m not in skip]
     varied = [m for m in names if len({r.get(m) for r in rows if _finite(r.get(m))}) > 1]
     return varied[:MAX_METRICS]
 
@@ -86,4 +86,18 @@ def make_campaign_plots(out: str | Path, spec: dict) -> list[Path]:
             fig.savefig(p, dpi=90)
             plt.close(fig)
             written.append(p)
+            for axis in sampled:
+                pts = [(r[axis], r[m]) for r in rows if _finite(r.get(axis)) and _finite(r.get(m))]
+                if len(pts) < 2:
+                    continue
+                fig, ax = plt.subplots(figsize=(6, 4))
+                ax.plot([x for x, _ in pts], [y for _, y in pts], ".", alpha=0.7)
+                ax.set_xlabel(axis)
+                ax.set_ylabel(m)
+                ax.set_title(f"{name}: {m} against the sampled {axis}", fontsize=8)
+                fig.tight_layout()
+                p = pdir / f"{_slug(m)}__vs__{_slug(axis)}.png"
+                fig.savefig(p, dpi=90)
+                plt.close(fig)
+                written.append(p)
     return written

@@ -7,7 +7,7 @@ import json
 import math
 from pathlib import Path
 
-from host.campaign.results import FIXED_COLUMNS
+from host.campaign.results import FIXED_COLUMNS, expand_metrics
 
 
 class CampaignReportError(ValueError):
@@ -52,7 +52,7 @@ def campaign_page(out: str | Path, worst: int = 8, max_metrics: int = 12) -> str
         lines += [f"| {r['index']} | runs/{r['key']} | {r['status']} | {str(r.get('reason') or '')[:100]} |"
                   for r in bad[:20]]
     skip = set(FIXED_COLUMNS) | set(axes)
-    metrics = [m for m in (spec.get("metrics") or sorted({k for r in rows for k in r})) if m not in skip]
+    metrics = [m for m in expand_metrics(spec.get("metrics"), {k for r in rows for k in r}) if m not in skip]
     good = [r for r in rows if r.get("status") in ("completed", "plant_fallback")]
     stats, worst_rows = [], []
     for m in metrics[:max_metrics]:

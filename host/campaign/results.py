@@ -63,6 +63,18 @@ def select_metrics(metrics: dict, chosen: tuple | None) -> dict:
     return out
 
 
+def expand_metrics(chosen, available) -> list[str]:
+    """The metric names ``chosen`` stands for among ``available`` (``prefix*`` expanded; all if None)."""
+    available = sorted(available)
+    if not chosen:
+        return available
+    out: list[str] = []
+    for name in chosen:
+        hits = [m for m in available if m.startswith(name[:-1])] if name.endswith("*") else [name]
+        out += [m for m in hits if m not in out]
+    return out
+
+
 def columns(rows: list[dict], axes: list[str]) -> list[str]:
     seen = set(FIXED_COLUMNS) | set(axes)
     metric_cols = sorted({k for r in rows for k in r if k not in seen})

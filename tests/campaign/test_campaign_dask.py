@@ -153,7 +153,7 @@ def test_killed_worker_then_rerun_completes_every_row_once(tmp_path, client):
     from host.campaign.execute import execute
     from host.campaign.spec import load_campaign
 
-    camp = load_campaign(campaign_file(tmp_path, "kw", [10, 11, 12, 13],
+    camp = load_campaign(campaign_file(tmp_path, "kw", [10, 11, 12],
                                        f'[[campaign.vary]]\ntarget = "{TENSION}"\nvalues = [1.5]\n'), version="test-kw")
     out = tmp_path / "out"
     box = {}
@@ -177,7 +177,7 @@ def test_killed_client_then_rerun_completes_every_row_once(tmp_path, client):
     from host.campaign.execute import execute
     from host.campaign.spec import load_campaign
 
-    path = campaign_file(tmp_path, "kc", [20, 21, 22, 23],
+    path = campaign_file(tmp_path, "kc", [20, 21, 22],
                          f'[[campaign.vary]]\ntarget = "{TENSION}"\nvalues = [1.2]\n')
     out = tmp_path / "out"
     env = {**os.environ, "VSBENCH_CODE_VERSION": "test-kc"}

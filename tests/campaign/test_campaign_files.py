@@ -254,3 +254,33 @@ def test_out_dir_never_takes_a_recorded_run_or_another_campaign(tmp_path):
     with pytest.raises(CampaignDirError, match="not empty"):
         check_out_dir(foreign, "t")
     check_out_dir(tmp_path / "new", "t")          # absent: fine
+
+
+def test_campaign_plots_and_report_name_the_worst_runs(tmp_path):
+    """Synthetic rows (no runs): the plots each metric gets, and the report's failed and worst runs."""
+    import json
+
+    from host.campaign.plots import make_campaign_plots
+    from host.campaign.report import campaign_page
+    from host.campaign.results import write_tables
+
+    spec = {"name": "syn", "vary": [{"target": "sequence.steps.s.settle_s", "values": [1.0, 2.0]}],
+            "sample": [{"target": "preset.modulus_scale", "distribution": "uniform", "low": 0.5, "high": 0.6,
+                        "samples": 5, "seed": 1}], "metrics": ["k*"], "seeds": [0]}
+    rows = []
+    for i in range(10):
+        rows.append({"index": i, "key": f"key{i:02d}", "seed": 0, "sample": i % 5, "status": "completed", "reason": "",
+                     "sequence.steps.s.settle_s": 1.0 + (i // 5), "preset.modulus_scale": 0.5 + 0.02 * (i % 5),
+                     "k_a": 10.0 + i * 0.1 + (50.0 if i == 7 else 0.0), "k_b": 3.0 - 0.01 * i, "other": 1.0})
+    rows.append({"index": 10, "key": "key10", "seed": 0, "sample": 0, "status": "aborted", "reason": "timeout",
+                 "sequence.steps.s.settle_s": 1.0, "preset.modulus_scale": 0.5})
+    write_tables(tmp_path, rows, ["sequence.steps.s.settle_s", "preset.modulus_scale"])
+    (tmp_path / "campaign.json").write_text(json.dumps({"spec": spec, "runs": [{}] * 11}))
+    made = {p.name for p in make_campaign_plots(tmp_path, spec)}
+    assert made == {"k_a__vs__sequence.steps.s.settle_s.png", "k_b__vs__sequence.steps.s.settle_s.png",
+                    "hist__k_a.png", "hist__k_b.png", "k_a__vs__preset.modulus_scale.png",
+                    "k_b__vs__preset.modulus_scale.png"}          # "other" is not chosen (k*), nor constant
+    page = campaign_page(tmp_path)
+    assert "| 10 | runs/key10 | aborted | timeout |" in page
+    worst = page.split("## Worst runs")[1].splitlines()[3]
+    assert worst.startswith("| k_a | 7 | runs/key07 | 60.7 |")       # the outlier, named first
