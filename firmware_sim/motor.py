@@ -198,6 +198,7 @@ class DcMotorFirmware(_MotorBase):
         wb = 2 * math.pi * m.velocity_bandwidth_hz
         self.kp_v = m.inertia_kgm2 * wb / m.torque_constant_nm_a
         self.ki_v = self.kp_v * wb / 10.0      # PI zero at a tenth of the bandwidth: little overshoot
+        self._decay: dict = {}                 # substep -> exp(-dt / current_time_constant_s)
 
     def _reset_physics_outputs(self) -> None:
         super()._reset_physics_outputs()
@@ -224,75 +225,109 @@ class DcMotorFirmware(_MotorBase):
         return self.i
 
     def physics(self, t: float, dt: float) -> None:
+        # the arithmetic of the cascade, operation for operation; locals and conditional clips instead of
+        # attribute reads and min/max calls (the hot loop of the simulator: every motor, every substep)
         m = self.model
-        imax = self.config["max_current"]
-        vmax = self.config["max_velocity"]
-        lo, hi = self.config["position_min"], self.config["position_max"]
+        config = self.config
+        imax = config["max_current"]
+        vmax = config["max_velocity"]
+        lo, hi = config["position_min"], config["position_max"]
+        mode = self.mode
+        omega = self.omega
+        x = self.x
         self.at_limit = False
-        self.following_error = 0.0
-        if self.mode == DISABLE:
-            if self.stopping and abs(self.omega) > 1e-2:      # quick stop until below 0.01 rad/s, then hold
-                i_sp = -self.kp_v * self.omega          # quick stop at the current limit
-                i_sp = max(-imax, min(imax, i_sp))
+        following_error = 0.0
+        if mode == DISABLE:
+            if self.stopping and abs(omega) > 1e-2:      # quick stop until below 0.01 rad/s, then hold
+                i_sp = -self.kp_v * omega          # quick stop at the current limit
+                i_sp = _clip(i_sp, imax)
             else:
+                self.following_error = 0.0
                 self.stopping = False
                 self.omega = self.v = 0.0
                 self.i = 0.0
                 self.integral = 0.0
-                self.profile, self.profile_v = self.x, 0.0
+                self.profile, self.profile_v = x, 0.0
                 return
-        elif self.mode == CURRENT:
+        elif mode == CURRENT:
             i_sp = self.target
         else:
             acc = m.acceleration_m_s2
-            v_prev = self.profile_v
-            if self.mode == POSITION:
+            v_prev = profile_v = self.profile_v
+            adt = acc * dt
+            if mode == POSITION:
                 # trapezoidal profile: accelerate to vmax, decelerate to stop at the target
-                err = self.target - self.profile
-                v_des = math.copysign(min(vmax, math.sqrt(2.0 * acc * abs(err))), err)
-                self.profile_v += max(-acc * dt, min(acc * dt, v_des - self.profile_v))
-                step = self.profile_v * dt
+                profile = self.profile
+                err = self.target - profile
+                v_des = math.sqrt(2.0 * acc * abs(err))
+                v_des = math.copysign(v_des if v_des < vmax else vmax, err)
+                d = v_des - profile_v
+                d = d if d < adt else adt
+                profile_v += d if d > -acc * dt else -acc * dt
+                step = profile_v * dt
                 if abs(step) >= abs(err):
-                    step, self.profile_v = err, 0.0
-                self.profile += step
-                v_cmd = step / dt + m.position_gain_per_s * (self.profile - self.x)
-                v_cmd = max(-vmax, min(vmax, v_cmd))
-                self.following_error = self.profile - self.x
+                    step, profile_v = err, 0.0
+                profile += step
+                self.profile = profile
+                v_cmd = step / dt + m.position_gain_per_s * (profile - x)
+                v_cmd = _clip(v_cmd, vmax)
+                following_error = profile - x
             else:
-                self.profile_v += max(-acc * dt, min(acc * dt, self.target - self.profile_v))
-                v_cmd = self.profile_v
-                if (self.x >= hi and v_cmd > 0) or (self.x <= lo and v_cmd < 0):
+                d = self.target - profile_v
+                d = d if d < adt else adt
+                profile_v += d if d > -acc * dt else -acc * dt
+                v_cmd = profile_v
+                if (x >= hi and v_cmd > 0) or (x <= lo and v_cmd < 0):
                     v_cmd, self.at_limit = 0.0, True
-                    self.profile_v = 0.0
-            err = v_cmd * self.rad_per_m - self.omega
-            self.integral += self.ki_v * err * dt
-            self.integral = max(-imax, min(imax, self.integral))
-            i_ff = m.inertia_kgm2 * (self.profile_v - v_prev) / dt * self.rad_per_m / m.torque_constant_nm_a
-            i_sp = self.kp_v * err + self.integral + i_ff     # PI + acceleration feed-forward
-        i_sp = max(-imax, min(imax, i_sp))
-        headroom = (m.supply_voltage_v - m.torque_constant_nm_a * abs(self.omega)) / m.resistance_ohm
-        i_sp, sat = self.saturate(i_sp, imax)
-        self.saturated = sat or abs(i_sp) >= imax - 1e-12
+                    profile_v = 0.0
+            self.profile_v = profile_v
+            rad_per_m = self.rad_per_m
+            err = v_cmd * rad_per_m - omega
+            integral = self.integral + self.ki_v * err * dt
+            integral = _clip(integral, imax)
+            self.integral = integral
+            i_ff = m.inertia_kgm2 * (profile_v - v_prev) / dt * rad_per_m / m.torque_constant_nm_a
+            i_sp = self.kp_v * err + integral + i_ff     # PI + acceleration feed-forward
+        self.following_error = following_error
+        i_sp = _clip(i_sp, imax)
+        kt = m.torque_constant_nm_a
+        headroom = (m.supply_voltage_v - kt * abs(omega)) / m.resistance_ohm
+        sat = False
+        if self.saturation_limit is not None:
+            i_sp, sat = self.saturate(i_sp, imax)
+        saturated = sat or abs(i_sp) >= imax - 1e-12
         if abs(i_sp) > headroom:
-            i_sp, self.saturated = math.copysign(max(headroom, 0.0), i_sp), True
-        self.i = i_sp + (self.i - i_sp) * math.exp(-dt / m.current_time_constant_s)
-        drive = m.torque_constant_nm_a * self.i
-        direction = (self.omega > 0) - (self.omega < 0) or (drive > 0) - (drive < 0)
+            i_sp, saturated = math.copysign(headroom if not 0.0 > headroom else 0.0, i_sp), True
+        self.saturated = saturated
+        decay = self._decay.get(dt)
+        if decay is None:
+            decay = self._decay[dt] = math.exp(-dt / m.current_time_constant_s)
+        i = self.i = i_sp + (self.i - i_sp) * decay
+        drive = kt * i
+        direction = (omega > 0) - (omega < 0) or (drive > 0) - (drive < 0)
         f = self.external_force_n
+        rad_per_m = self.rad_per_m
         if direction and f * direction < 0:
-            load = f / (self.rad_per_m * m.screw_efficiency)          # the motor lifts the load through the screw
+            load = f / (rad_per_m * m.screw_efficiency)          # the motor lifts the load through the screw
         else:
-            load = f / self.rad_per_m * self.back_efficiency          # an aiding load back-drives (0: self-locking)
-        torque = drive + load - m.viscous_nms * self.omega
-        omega_new = self.omega + torque / m.inertia_kgm2 * dt
+            load = f / rad_per_m * self.back_efficiency          # an aiding load back-drives (0: self-locking)
+        torque = drive + load - m.viscous_nms * omega
+        omega_new = omega + torque / m.inertia_kgm2 * dt
         if direction and omega_new * direction < 0:
             omega_new = 0.0                                           # stops at zero; the next step decides
         self.omega = omega_new
-        self.v = self.omega / self.rad_per_m
-        self.x += self.v * dt
-        if self.mode == POSITION and self.following_error and abs(self.following_error) > self.config["max_following_error"]:
-            self.raise_fault(t, "FOLLOWING_ERROR", detail=self.pid("max_following_error"), value=self.following_error)
-        self._check_limits(t)
+        v = self.v = omega_new / rad_per_m
+        x = self.x = x + v * dt
+        if mode == POSITION and following_error and abs(following_error) > config["max_following_error"]:
+            self.raise_fault(t, "FOLLOWING_ERROR", detail=self.pid("max_following_error"), value=following_error)
+        if x > hi + LIMIT_MARGIN_M or x < lo - LIMIT_MARGIN_M:
+            self._check_limits(t)
+
+
+def _clip(value: float, limit: float) -> float:
+    """``max(-limit, min(limit, value))``, the same result for every float (ties and signed zeros included)."""
+    value = value if value < limit else limit
+    return value if value > -limit else -limit
 
 
 class StepperFirmware(_MotorBase):

@@ -15,8 +15,9 @@ act (``Firmware.next_wake``: its status, heartbeat, watchdog, sample instants, o
 physics moves), and on the substep after any frame or fault event reaches it.  The skipped ticks are the
 ones that would have done nothing, so the frames are the same as with ``stepping="substep"`` (every device
 every substep, the stepping before this option; also selected by the environment variable
-``VSBENCH_SIM_STEPPING=substep``).  A device whose class overrides ``tick`` is ticked every substep.  Deterministic: the same seed and the same host traffic give the same
-frames (each device and the fault layer draw from their own numpy Generator seeded from the seed).
+``VSBENCH_SIM_STEPPING=substep``).  A device whose class overrides ``tick`` is ticked every substep.
+Deterministic: the same seed and the same host traffic give the same frames (each device and the fault
+layer draw from their own numpy Generator seeded from the seed).
 """
 from __future__ import annotations
 

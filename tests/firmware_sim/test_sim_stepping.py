@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 
-from firmware_sim.base import Firmware
 from firmware_sim.simulator import Simulator
 from firmware_sim.testing import EmbeddedRig
 from protocol.bench_file import load_bench
@@ -42,7 +41,10 @@ def scripted(bench_name: str, stepping: str) -> tuple[list, int]:
             rig.command("sma", d.node, current_setpoint=1.0, enable=1)
         for d in bench.of_class("lock"):
             rig.command("lock", d.node, lock=1)
-        rig.run(0.3)
+        rig.run(0.2)
+        for k in range(60):                       # a tip load moving every 2 ms: sensors see it change
+            rig.sim.plant.set_external_load((0.004 * k, 0.0, -0.002 * k))
+            rig.run(0.002)
         rig.sim.plant.set_external_load((0.2, 0.0, 0.0))
         first = bench.devices[0]
         rig.nmt("STOP", target_class=rig.codec.spec.classes[first.device_class].id, target_node=first.node)
@@ -68,30 +70,33 @@ def test_event_stepping_sends_the_frames_of_substep_stepping(bench_name):
     assert ticks_event < 0.8 * ticks_every        # and it did skip ticks
 
 
-def test_a_device_with_its_own_tick_is_ticked_every_substep():
-    class OwnTick(Firmware.__mro__[0]):
-        pass
+def test_a_device_with_its_own_tick_is_ticked_every_substep(monkeypatch):
+    from firmware_sim import registry
+    from firmware_sim.tracker import TrackerFirmware
 
+    calls = []
+
+    class OwnTick(TrackerFirmware):          # e.g. a CANopen node: only the per-substep tick
+        def tick(self, t, dt):
+            calls.append(t)
+            super().tick(t, dt)
+
+    monkeypatch.setitem(registry.FIRMWARE, "tracker", OwnTick)
     bench = load_bench(ROOT / "benches" / "sun-erem.toml")
-    import can
+    with EmbeddedRig(bench, stepping="event") as rig:
+        ticked = {}
+        for fw in rig.sim.devices.values():
+            if not isinstance(fw, OwnTick):
+                ticked[fw.name] = 0
 
-    bus = can.Bus(interface="virtual", channel="stepping-own-tick", preserve_timestamps=True)
-    try:
-        sim = Simulator(bench, bus, SimClock(), stepping="event")
-        fw = next(iter(sim.devices.values()))
-        calls = []
-
-        class Custom(type(fw)):
-            def tick(self, t, dt):
-                calls.append(t)
-                super().tick(t, dt)
-        fw.__class__ = Custom
-        sim._scheduled.discard(fw)          # what the constructor decides for a class that overrides tick
-        sim.clock.sleep_until(0.05)
-        sim.step_until(0.05)
-        assert len(calls) == 50
-    finally:
-        bus.shutdown()
+                def counted(t, dt, _tick=fw.tick, name=fw.name):
+                    ticked[name] += 1
+                    _tick(t, dt)
+                fw.tick = counted
+        assert any(isinstance(fw, OwnTick) for fw in rig.sim.devices.values())
+        rig.run(0.2)
+    assert len(calls) == 200                     # every 1 ms substep
+    assert min(ticked.values()) < 150            # while the others sleep between their due times
 
 
 def test_unknown_stepping_is_refused(monkeypatch):
