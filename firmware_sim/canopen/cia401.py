@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+from firmware_sim.canopen.factory import canopen_config
 from firmware_sim.canopen.node import (
     EMCY_HEARTBEAT,
     ERROR_REGISTER_COMMUNICATION,
@@ -47,7 +48,7 @@ class Cia401Channel:
 
     def _init_physics(self) -> None:
         super()._init_physics()
-        self.co_cfg = self.entry.canopen
+        self.co_cfg = canopen_config(self.entry)
         self.module: Cia401Module | None = None
         self.latched: str | None = None          # a latching fault's name until the module is reset
         self._emcy_t: dict[str, float] = {}

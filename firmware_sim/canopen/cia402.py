@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 from canopen.profiles.p402 import State402
 from canopen.sdo import SdoAbortedError
 
+from firmware_sim.canopen.factory import canopen_config
 from firmware_sim.canopen.node import (
     ABORT_VALUE_RANGE,
     EMCY_ERROR_RESET,
@@ -53,9 +53,8 @@ from firmware_sim.motor import (
     DcMotorModel,
     StepperFirmware,
 )
-from protocol.canopen_config import CIA402_MODES, CanopenConfig
+from protocol.canopen_config import CIA402_MODES
 
-DEFAULT_EDS = Path(__file__).resolve().parents[2] / "protocol" / "eds" / "vsbench-cia402.eds"
 OVER_CURRENT_TIME_S = 1.0     # assumed: I2t-like protection, current at the limit for 1 s (a stall) trips
 PP, CSP = CIA402_MODES["pp"], CIA402_MODES["csp"]
 
@@ -82,14 +81,6 @@ def _clip_int(value: float, bounds: tuple[int, int]) -> int:
     return int(min(max(round(value), bounds[0]), bounds[1]))
 
 
-def canopen_config(entry, counts_per_m_default: float) -> CanopenConfig:
-    """The entry's ``[devices.canopen]`` table, or (a bench loader without it) the drive's defaults."""
-    cfg = getattr(entry, "canopen", None)
-    if cfg is not None:
-        return cfg
-    return CanopenConfig(node_id=int(entry.node), eds=DEFAULT_EDS, mode="csp", counts_per_m=counts_per_m_default)
-
-
 class Cia402Drive(NodeApplication):
     """Mixin over a motor firmware class: the CiA 402 device profile in place of the project's protocol."""
 
@@ -98,7 +89,7 @@ class Cia402Drive(NodeApplication):
         m = self.model
         per_m = (m.encoder_counts_per_rev / m.lead_m_per_rev if isinstance(m, DcMotorModel)
                  else 1.0 / m.step_m)
-        self.co_cfg = canopen_config(self.entry, per_m)
+        self.co_cfg = canopen_config(self.entry)
         self.counts_per_m = float(self.co_cfg.counts_per_m or per_m)
         self.velocity_scale = float(self.co_cfg.velocity_scale or self.counts_per_m)
         self.current_scale = float(self.co_cfg.current_units_per_a)

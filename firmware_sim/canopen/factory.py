@@ -4,6 +4,14 @@ from __future__ import annotations
 from firmware_sim.motor import DcMotorModel
 
 
+def canopen_config(entry):
+    """The entry's ``[devices.canopen]`` table (``CanopenConfig``; the bench loader requires one)."""
+    cfg = getattr(entry, "canopen", None)
+    if cfg is None:
+        raise ValueError(f"device {entry.name}: driver {entry.driver!r} needs a [devices.canopen] table")
+    return cfg
+
+
 def canopen_firmware_class(entry, model):
     """The firmware class for ``entry.driver`` ("cia402" or "cia401") over the entry's class physics."""
     driver = entry.driver
