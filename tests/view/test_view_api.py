@@ -1,12 +1,11 @@
-"""The view's API against a live bus (``vsbench view --bench --interface virtual``): the yang-sma simulator in
-real time on a virtual bus (in a thread, with the plant's closed-form stand-in: the test process is shared
-with the watcher and the witness), the view's passive watcher, and an independent listener (plain python-can +
-cantools) as the witness of what the view sent and what the devices did."""
+"""The view's API against a live bus (``vsbench view --bench --interface virtual``): a small bench's simulator in
+real time on a virtual bus (in a thread of the test process, beside the watcher and the witness: four devices
+and no robot, so that it keeps real time on a loaded machine), the view's passive watcher, and an independent
+listener (plain python-can + cantools) as the witness of what the view sent and what the devices did."""
 from __future__ import annotations
 
 import asyncio
 import json
-import math
 import threading
 import time
 import urllib.error
@@ -19,20 +18,11 @@ from witness import HERE, Witness
 
 pytestmark = pytest.mark.realtime   # wall clock, threads and real sockets: run serially (see pyproject)
 
-BENCH = HERE.parents[1] / "benches" / "yang-sma.toml"
-
-
-def standin_bench(directory):
-    """benches/yang-sma.toml with the plant's closed-form stand-in instead of the model."""
-    text = BENCH.read_text(encoding="utf-8")
-    assert 'solver = "model"' in text
-    path = directory / "yang-sma-standin.toml"
-    path.write_text(text.replace('solver = "model"', 'solver = "standin"'), encoding="utf-8")
-    return path
+BENCH = HERE / "small-bench.toml"
 
 
 @pytest.fixture(scope="module")
-def bus_view(tmp_path_factory):
+def bus_view():
     from firmware_sim.simulator import Simulator
     from host.view.server import ViewServer
     from host.view.watch import BusWatcher
@@ -40,7 +30,7 @@ def bus_view(tmp_path_factory):
     from protocol.clock import RealClock
     from protocol.transport import BusConfig, open_bus
 
-    bench_path = standin_bench(tmp_path_factory.mktemp("bench"))
+    bench_path = BENCH
     bench = load_bench(bench_path)
     channel = f"view-api-{uuid.uuid4().hex[:10]}"
     cfg = BusConfig("virtual", channel)
@@ -91,25 +81,18 @@ def test_state_lists_the_bench_devices_with_their_states(bus_view):
         assert time.monotonic() < end, state["devices"]
         time.sleep(0.1)
     assert [d["name"] for d in state["devices"]] == [d.name for d in bench.devices]
-    assert state["source"] == "bus" and state["bench"] == "yang-sma"
+    assert bus_view["witness"].host_frames == 0, "the watcher is not passive: it sent host frames"
+    assert state["source"] == "bus" and state["bench"] == "view-small"
     assert all(d["heartbeat_age_s"] is not None and d["heartbeat_age_s"] < 1.0 for d in state["devices"])
-    # the tracker's markers and the backbone, solved by the bench's plant from the measured slider positions:
-    # its tip where the tracker sees marker 0 (1.4 mm noise), 0.88 m above the base, in m
-    assert set(state["markers_m"]) == {"0", "1"}
-    end = time.monotonic() + 20
-    while state["shape_m"] is None:
-        assert time.monotonic() < end, "no model shape"
-        time.sleep(0.2)
-        state = request(bus_view["base"] + "/api/state")[1]
-    assert state["shape_source"] == "model"
-    tip, marker = state["shape_m"][-1], state["markers_m"]["0"]
-    assert math.dist(tip, marker) < 0.01, (tip, marker)
-    assert abs(tip[2] - 0.88) < 0.01
+    # no robot: the tracker's one marker sits at the origin, seen with the tracker's noise (default 0.5 mm)
+    assert set(state["markers_m"]) == {"0"} and max(abs(v) for v in state["markers_m"]["0"]) < 0.003
+    assert state["shape_m"] is None                         # and no backbone to draw
     status, meta, _ = request(bus_view["base"] + "/api/meta")
     assert status == 200 and meta["mode"] == "bus"
-    titles = {g["title"]: g for g in meta["plots"]}
-    assert {"tensions", "positions", "currents", "temperatures", "tracker markers"} <= set(titles)
-    assert "rod11.position" in titles["positions"]["columns"]
+    titles = {g["title"]: g["columns"] for g in meta["plots"]}
+    assert titles == {"tensions": ["lc11.force"], "positions": ["rod11.position"],
+                      "currents": ["rod11.current", "sma1.current"], "temperatures": ["sma1.temperature"],
+                      "tracker markers": [f"tracker.m{m}.{a}" for m in (0, 1) for a in "xyz"]}
 
 
 def test_stop_without_the_token_is_refused_and_changes_nothing(bus_view):

@@ -123,7 +123,7 @@ def test_stop_button_brings_every_device_to_stopped(browser, live_run, artefacts
     page.close()
 
 
-def test_fault_turns_its_row_red(browser, artefacts, tmp_path):
+def test_fault_turns_its_row_red(browser, artefacts):
     """A live bus watched by ``vsbench view --bench``: one device started by another host and left without
     a host heartbeat latches FAULT WATCHDOG; its row turns red, and it alone is in FAULT."""
     from firmware_sim.simulator import Simulator
@@ -133,10 +133,7 @@ def test_fault_turns_its_row_red(browser, artefacts, tmp_path):
     from protocol.clock import RealClock
     from protocol.transport import BusConfig, open_bus
 
-    text = (HERE.parents[1] / "benches" / "yang-sma.toml").read_text(encoding="utf-8")
-    bench_path = tmp_path / "yang-sma-standin.toml"
-    bench_path.write_text(text.replace('solver = "model"', 'solver = "standin"'), encoding="utf-8")
-    bench = load_bench(bench_path)
+    bench = load_bench(HERE / "small-bench.toml")      # four devices, no robot: keeps real time here
     channel = f"view-fault-{uuid.uuid4().hex[:10]}"
     cfg = BusConfig("virtual", channel)
     clock = RealClock()

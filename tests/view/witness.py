@@ -32,6 +32,7 @@ class Witness:
         self.history: list[tuple[float, str, str]] = []
         self.bus_history: list[tuple[float, str, str]] = []
         self.nmt: list[tuple[float, float, str]] = []
+        self.host_frames = 0          # HOST_HEARTBEAT and HOST_NMT frames heard
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._loop, name="witness", daemon=True)
@@ -47,6 +48,8 @@ class Witness:
             except KeyError:
                 continue
             now = time.monotonic()
+            if m.name.startswith("HOST_"):
+                self.host_frames += 1
             if m.name == "HOST_NMT":
                 with self._lock:
                     self.nmt.append((now, msg.timestamp, str(m.decode(msg.data)["command"])))
