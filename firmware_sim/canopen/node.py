@@ -19,10 +19,12 @@ The device behind the node (a drive, an I/O module) plugs in through :class:`Nod
 """
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import struct
 from dataclasses import dataclass
+from pathlib import Path
 
 import can
 import canopen
@@ -47,6 +49,20 @@ ABORT_VALUE_RANGE = 0x06090030        # value range of parameter exceeded
 
 # the library logs every SDO abort it sends at INFO/ERROR; a simulated device aborting on purpose is not an error
 logging.getLogger("canopen.sdo.server").setLevel(logging.CRITICAL)
+
+
+def load_object_dictionary(eds, node_id: int):
+    """``canopen.objectdictionary.import_od`` of ``eds`` for ``node_id``, parsed once per file version: the
+    dictionary is only read (a node's values live in its ``LocalNode.data_store``), so simulators and
+    nodes of the same id share it (7 nodes of a bench took 0.7 s to parse at every simulator start)."""
+    path = Path(eds).resolve()
+    stat = path.stat()
+    return _parsed_od(str(path), stat.st_mtime_ns, stat.st_size, int(node_id))
+
+
+@functools.lru_cache(maxsize=64)
+def _parsed_od(path: str, mtime_ns: int, size: int, node_id: int):
+    return canopen.objectdictionary.import_od(path, node_id)
 
 
 class OutboxBus:
@@ -115,7 +131,7 @@ class CanopenNode:
         self.app = app
         self.emit = emit
         self.now = 0.0
-        od = canopen.objectdictionary.import_od(str(eds), self.node_id)
+        od = load_object_dictionary(eds, self.node_id)
         self.od = od
         self.network = canopen.Network(bus=OutboxBus(self))          # never connect()-ed: no Notifier thread
         self.local = canopen.LocalNode(self.node_id, od)
