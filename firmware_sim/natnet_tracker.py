@@ -50,6 +50,8 @@ class NatNetModel:
 class NatNetTrackerFirmware(TrackerFirmware):
     """Holds the tracker's truth for the plant and serves it over NatNet; sends nothing on the CAN bus."""
 
+    serves = "natnet"      # what vsbench sim starts for it
+
     def __init__(self, entry, spec, codec, rng, model, t0: float = 0.0, *, bench=None) -> None:
         self.host_config = parse_tracker_config(bench, entry)     # the same [devices.tracker] the host reads
         super().__init__(entry, spec, codec, rng, model, t0)

@@ -38,6 +38,8 @@ class NdiModel:
 class NdiTrackerFirmware(TrackerFirmware):
     """Holds the tracker's truth for the plant and serves it as an Aurora; sends nothing on the CAN bus."""
 
+    serves = "ndi"         # what vsbench sim starts for it
+
     def __init__(self, entry, spec, codec, rng, model, t0: float = 0.0, *, bench=None) -> None:
         self.host_config = parse_tracker_config(bench, entry)
         super().__init__(entry, spec, codec, rng, model, t0)

@@ -30,6 +30,9 @@ def make_firmware(bench, entry, spec, codec, seed: int, t0: float = 0.0):
     elif driver == "ndi":
         from firmware_sim.ndi_tracker import NdiModel, NdiTrackerFirmware
         host_side = (NdiModel, NdiTrackerFirmware)
+    elif driver == "qtm":
+        from firmware_sim.qtm_tracker import QtmModel, QtmTrackerFirmware
+        host_side = (QtmModel, QtmTrackerFirmware)
     model = host_side[0].parse(table) if host_side else PARSERS[entry.device_class](table)
     table.done()
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(entry.index)]))

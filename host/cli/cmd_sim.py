@@ -4,7 +4,8 @@
                 [--bitrate B] [--seed N] [--duration S] [--faults FILE] [--substep S] [--log FILE.blf]
                 [--natnet-port P]     # a bench tracker with driver "natnet": its NatNet server on 127.0.0.1
 
-A bench tracker with driver "ndi" is played as an NDI Aurora on a pty, linked at its serial_port.
+A bench tracker with driver "ndi" is played as an NDI Aurora on a pty, linked at its serial_port; one with
+driver "qtm" as a Qualisys real-time server on 127.0.0.1 (--qtm-port P, default the bench's command_port).
 
 Prints one line ``vsbench sim: ready <bench> on <interface> <channel> (<n> devices)`` on stderr once the
 bus is open; SIGINT/SIGTERM stop cleanly (bus shut down, log flushed).  Exit 2 on bad arguments or files.
@@ -29,6 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--natnet-port", type=int, metavar="P",
                         help="NatNet command port of a natnet tracker (default: the bench's; data port P+1); "
                              "served on 127.0.0.1 only")
+    parser.add_argument("--qtm-port", type=int, metavar="P",
+                        help="real-time port of a qtm tracker (default: the bench's command_port); 127.0.0.1 only")
     parser.add_argument("--rt-priority", type=int, metavar="P",
                         help="run under SCHED_FIFO priority P (1-99) for low period jitter on a loaded machine; "
                              "needs CAP_SYS_NICE, otherwise a warning and normal scheduling")
@@ -55,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
         return usage(f"--substep {args.substep}: must be in [1e-5, 0.01] s")
     if args.natnet_port is not None and not 0 <= args.natnet_port <= 65534:
         return usage(f"--natnet-port {args.natnet_port}: must be 0..65534 (0: any free port)")
+    if args.qtm_port is not None and not 0 <= args.qtm_port <= 65535:
+        return usage(f"--qtm-port {args.qtm_port}: must be 0..65535 (0: any free port)")
     if args.rt_priority is not None and not 1 <= args.rt_priority <= 99:
         return usage(f"--rt-priority {args.rt_priority}: must be 1..99")
     try:
@@ -83,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     aurora_links: list = []
+    qtm_servers: list = []
     try:
         try:
             sim = Simulator(bench, bus, RealClock(), seed=args.seed, faults=args.faults, substep_s=args.substep,
@@ -91,12 +97,15 @@ def run(args: argparse.Namespace) -> int:
             return usage(str(exc))
         try:
             served = [f"natnet {fw.attach_udp(args.natnet_port, args.natnet_port and args.natnet_port + 1)}"
-                      for fw in sim.devices.values() if hasattr(fw, "attach_udp")]
+                      for fw in sim.devices.values() if getattr(fw, "serves", None) == "natnet"]
+            for fw in [fw for fw in sim.devices.values() if getattr(fw, "serves", None) == "qtm"]:
+                served.append(f"qtm {fw.attach_tcp(args.qtm_port)}")
+                qtm_servers.append(fw)
         except OSError as exc:
-            return usage(f"NatNet server on 127.0.0.1: {exc}")
+            return usage(f"tracker server on 127.0.0.1: {exc}")
         from firmware_sim.ndi_tracker import link_serial_port, unlink_serial_port
 
-        for fw in [fw for fw in sim.devices.values() if hasattr(fw, "attach_pty")]:   # an ndi tracker: an Aurora
+        for fw in [fw for fw in sim.devices.values() if getattr(fw, "serves", None) == "ndi"]:   # an Aurora
             pty = fw.attach_pty()
             try:
                 link_serial_port(fw.host_config.serial_port, pty)
@@ -112,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
             except (PermissionError, OSError, AttributeError) as exc:
                 print(f"vsbench sim: warning: --rt-priority not applied ({exc}); normal scheduling", file=sys.stderr)
         print(f"vsbench sim: ready {bench.name} on {cfg.interface} {cfg.channel} ({len(sim.devices)} devices)"
-              + "".join(f", {n}" + (" on 127.0.0.1" if n.startswith("natnet") else "") for n in served),
+              + "".join(f", {n}" + ("" if n.startswith("ndi") else " on 127.0.0.1") for n in served),
               file=sys.stderr, flush=True)
         sim.run(stop, duration=args.duration)
         print(f"vsbench sim: stopped after {sim.t - sim.t0:.3f} s, {sim.frames_sent} frames sent, "
@@ -124,6 +133,8 @@ def run(args: argparse.Namespace) -> int:
         for fw, link, pty in aurora_links:
             fw.close()
             unlink_serial_port(link, pty)
+        for fw in qtm_servers:
+            fw.close()
         for s, h in old.items():
             signal.signal(s, h)
         bus.shutdown()
