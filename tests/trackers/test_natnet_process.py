@@ -55,17 +55,17 @@ def test_natnet_library_receives_tip_and_base_bodies_at_the_bench_rate():
             assert client.server_info.nat_net_protocol_version.major == 4
             client.request_modeldef()
             client.run_async()
-            time.sleep(0.5)                        # let the stream settle, then count over 3 s of wall time
+            time.sleep(0.3)                        # let the stream settle, then count over 2 s of wall time
             with lock:
                 n0 = len(frames)
             t0 = time.monotonic()
-            time.sleep(3.0)
+            time.sleep(2.0)
             with lock:
-                window = [f for t, f in frames[n0:] if t <= t0 + 3.0]
+                window = [f for t, f in frames[n0:] if t <= t0 + 2.0]
         finally:
             client.shutdown()
-    rate = len(window) / 3.0
-    assert rate == pytest.approx(100.0, rel=0.10), f"{len(window)} frames in 3 s"
+    rate = len(window) / 2.0
+    assert rate == pytest.approx(100.0, rel=0.10), f"{len(window)} frames in 2 s"
     numbers = [f.prefix.frame_number for f in window]
     assert numbers == sorted(numbers) and numbers[-1] - numbers[0] + 1 == pytest.approx(len(window), rel=0.10)
     stamps = [f.suffix.timestamp for f in window]
