@@ -285,7 +285,10 @@ class Firmware:
         the device.  Waking early is always safe (a tick with nothing due does nothing)."""
         if self.state == self.S["BOOT"]:
             return self.boot_t + BOOT_TIME_S
-        due = min(self.next_status_t, self.next_hb_t, self.physics_wake(t))
+        due = self.physics_wake(t)
+        if due <= t:
+            return due                       # moving: the next substep in any case
+        due = min(self.next_status_t, self.next_hb_t, due)
         if self.state == self.S["OPERATIONAL"]:
             due = min(due, self.last_host_t + self.config["watchdog_timeout"])
         return due
