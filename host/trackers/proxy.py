@@ -44,6 +44,7 @@ class HostTrackerProxy(TrackerProxy):
         self.lost_since: float | None = None
         self.hold_expired = False
         self.frames_seen = 0
+        self._error_reported = False
         self.raw_tip: np.ndarray | None = None
         self._raw_markers: dict[int, tuple[float, np.ndarray]] = {}
         self.raw_base_markers: np.ndarray | None = None
@@ -61,6 +62,10 @@ class HostTrackerProxy(TrackerProxy):
 
     def service(self, now: float) -> list:
         events = []
+        error = getattr(self.source, "error", None)
+        if error and not self._error_reported:          # the source gave up (serial error, refused, embedded)
+            self._error_reported = True
+            events.append(NodeEvent(now, "tracker_error", self.name, {"driver": self.config.driver, "error": error}))
         for fr in self.source.poll(now):
             events.extend(self._on_frame(fr))
         if self.last_arrival_t is not None:

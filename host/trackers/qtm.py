@@ -46,6 +46,10 @@ class QtmSource(TrackerSource):
         self.frames = 0
 
     def open(self, now: float) -> None:
+        if not self.clock.is_real_time:
+            self.error = (f"{self.driver}: no QTM in an embedded run (one process, simulated clock); run the host "
+                          f"against vsbench sim (--interface) or use a natnet tracker")
+            return
         self._thread = threading.Thread(target=self._run, name="vsbench-qtm", daemon=True)
         self._thread.start()
 

@@ -131,3 +131,31 @@ def test_register_tracker_needs_a_host_side_tracker(tmp_path):
     seq.write_text(f'[sequence]\nname = "s"\nbench = "{native}"\n\n[[steps]]\ntype = "register_tracker"\n')
     with pytest.raises(FileError, match="needs a host-side tracker"):
         load_sequence(seq)
+
+
+def test_an_ndi_tracker_in_an_embedded_run_names_why_it_has_no_frames(tmp_path):
+    from host.trackers.ndi import NdiSource
+    from protocol.clock import SimClock
+    from protocol.tracker_config import HostTrackerConfig
+
+    cfg = HostTrackerConfig("ndi", 0.025, "127.0.0.1", 1510, 1511, "127.0.0.1", 1, 2, None, "abort", 2.0, 3.0,
+                            str(tmp_path / "none"), (), None)
+    source = NdiSource(cfg, SimClock())
+    source.open(0.0)
+    assert source.poll(1.0) == [] and "embedded run" in source.error and source._thread is None
+
+
+def test_an_embedded_run_with_an_ndi_tracker_aborts_at_arming_and_says_why(tmp_path):
+    from trackerrun import run_embedded, write_sequence
+
+    text = OPTITRACK.read_text()
+    start, end = text.index('[[devices]]\nname = "tracker"'), text.index("[plant]")
+    entry = (f'[[devices]]\nname = "tracker"\nclass = "tracker"\nnode = 0\nrole = "tracker"\ndriver = "ndi"\n'
+             f'[devices.tracker]\nserial_port = "{tmp_path / "aurora"}"\n\n')
+    bench = tmp_path / "bench.toml"
+    bench.write_text((text[:start] + entry + text[end:]).replace('solver = "model"', 'solver = "standin"', 1))
+    seq = write_sequence(tmp_path, bench, '[[steps]]\ntype = "hold"\nduration_s = 0.1\n')
+    result, _, _, events = run_embedded(seq, tmp_path / "run")
+    assert not result.ok and "no heartbeat from tracker" in result.reason
+    errors = [e for e in events if e["type"] == "tracker_error"]
+    assert errors and "embedded run" in errors[0]["error"] and not (tmp_path / "aurora").exists()
