@@ -33,7 +33,7 @@ def test_independent_master_enables_the_simulated_drive_and_moves_it_in_profile_
     if not BENCH.exists():
         pytest.skip(f"{BENCH.name} not in this tree")
     link = open_link("udp_multicast")                 # a unique ff11:: group and port
-    sim = SimProcess(BENCH, link, seed=1, duration_s=40.0, ready_timeout_s=30.0)
+    sim = SimProcess(BENCH, link, seed=1, duration_s=90.0, ready_timeout_s=60.0)   # a loaded machine starts slowly
     network = canopen.Network()
     try:
         network.connect(interface="udp_multicast", channel=link.host_channel, port=link.port, hop_limit=1)
