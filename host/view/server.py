@@ -102,12 +102,20 @@ class ViewServer:
             loop.run_forever()
         finally:
             loop.run_until_complete(self._runner.cleanup())
+            left = asyncio.all_tasks(loop)          # handlers of clients that never read (cancelled above)
+            for task in left:
+                task.cancel()
+            loop.run_until_complete(asyncio.gather(*left, return_exceptions=True))
             loop.close()
 
     async def _start_site(self) -> None:
         from aiohttp import web
 
-        app = web.Application(middlewares=[self._guard])
+        @web.middleware
+        async def guard(request, handler):
+            return await self._guard(request, handler)
+
+        app = web.Application(middlewares=[guard])
         app.router.add_get("/", self._page)
         app.router.add_get("/static/{name}", self._static)
         app.router.add_get("/api/meta", self._meta)
@@ -144,7 +152,8 @@ class ViewServer:
 
         return web.json_response({"error": text}, status=403)
 
-    async def _guard_impl(self, request, handler):
+    async def _guard(self, request, handler):
+        """Every request: the Host must be this server's (loopback bind), the token when bound beyond it."""
         if not self._host_ok(request):
             return self._forbidden(f"host {request.host!r} is not this server")
         if self.token_everywhere:
@@ -154,15 +163,6 @@ class ViewServer:
             if not self._token_ok(given):
                 return self._forbidden("token required")
         return await handler(request)
-
-    @property
-    def _guard(self):
-        from aiohttp import web
-
-        @web.middleware
-        async def guard(request, handler):
-            return await self._guard_impl(request, handler)
-        return guard
 
     # -- handlers ------------------------------------------------------------------------------
     async def _page(self, request):

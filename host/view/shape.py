@@ -24,8 +24,11 @@ def plant_shape(sim) -> list[list[float]] | None:
     return _points(sol.shape)
 
 
+SHAPE_RESOLUTION_DIGITS = 5     # points in m rounded to 10 um: finer than any drawing, a third of the JSON
+
+
 def _points(shape) -> list[list[float]] | None:
-    pts = [[float(v) for v in row] for row in shape]
+    pts = [[round(float(v), SHAPE_RESOLUTION_DIGITS) for v in row] for row in shape]
     if len(pts) < 2 or not all(math.isfinite(v) for row in pts for v in row):
         return None
     return pts

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import threading
 
-EVENT_HISTORY = 60
+EVENT_HISTORY = 30            # events per snapshot (they are half of its JSON: 15 kB at 60 on yang-sma)
 RESULT_EVENTS = ("stiffness", "pose", "tip_error")
 ALARM_STATES = ("FAULT",)
 
