@@ -72,6 +72,8 @@ class HostNode:
         self.bus_state = "ACTIVE"                # python-can BusState name, from SocketCAN error frames
         self.error_frames = 0
         self.proxies = {d.name: make_proxy(d, self) for d in bench.devices}
+        # time arming may take beyond the heartbeats: the CANopen nodes' SDO configuration (0 without them)
+        self.arming_allowance_s = 0.0 if self.canopen is None else self.canopen.configuration_allowance_s()
         self._by_address = {(d.device_class, d.node): self.proxies[d.name] for d in bench.devices}
         self.host_state = HOST_STATES["IDLE"]
         self.hb_counter = 0

@@ -37,6 +37,8 @@ HOST_NMT_STATE = {"IDLE": NMT_PREOP, "ARMED": NMT_OPERATIONAL, "RUNNING": NMT_OP
 PREOP_RETRY_S = 0.5
 PROBE_AFTER_S = 0.5          # assumed: every device boots and beats within 0.5 s; after that, a silent one is probed
 PROBE_EVERY_S = 1.0
+# Assumed: a real drive answers an SDO in ~1-2 ms; a simulator process on a loaded machine in up to ~0.1 s.
+SDO_ALLOWANCE_S = 0.1
 
 
 class CanopenLink:
@@ -115,6 +117,11 @@ class CanopenMaster:
         self.cycles = 0
         self.sync_sent = 0
         self.drives: list = []
+
+    def configuration_allowance_s(self) -> float:
+        """How long arming may wait for the SDO configuration: the longest node's writes (nodes are configured
+        in parallel) at ``SDO_ALLOWANCE_S`` each."""
+        return max(len(link.writes) for link in self.links.values()) * SDO_ALLOWANCE_S
 
     # -- wiring ------------------------------------------------------------------------------
     def attach(self, proxy) -> CanopenLink:

@@ -19,8 +19,10 @@ from dataclasses import dataclass
 from canopen.sdo import constants as C
 from canopen.sdo.exceptions import SdoAbortedError
 
-DEFAULT_TIMEOUT_S = 0.1      # assumed: a drive answers in ~1 ms; 0.1 s covers a loaded host and a UDP link
-DEFAULT_RETRIES = 5          # a lost request or response (5 % frame loss) is sent again, 6 attempts in all
+# Assumed, as the project's CONFIG_REQ at arming: a drive answers in ~1 ms, but a loaded PC or a simulator
+# process that stalls can take a few hundred; 0.25 s per attempt and 8 attempts (2 s) before a node fails.
+DEFAULT_TIMEOUT_S = 0.25
+DEFAULT_RETRIES = 7          # a lost request or response (5 % frame loss) is sent again, 8 attempts in all
 
 
 @dataclass

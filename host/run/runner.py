@@ -60,7 +60,7 @@ class Runner:
         self.progress = progress
         self.configure = configure
         self.arm_timeout_s = arm_timeout_s if arm_timeout_s is not None else \
-            max(1.0, 5 * max(d.heartbeat_period_s for d in bench.devices))
+            max(1.0, 5 * max(d.heartbeat_period_s for d in bench.devices), getattr(node, "arming_allowance_s", 0.0))
         self.device_wait_s = device_wait_s if device_wait_s is not None else self.arm_timeout_s
         self.stop_record_s = stop_record_s
         self.mode = mode

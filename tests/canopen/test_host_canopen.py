@@ -187,7 +187,7 @@ def test_lost_sdo_frames_are_retried(tmp_path):
 
     r = Rig(tmp_path, drive(), peer_hook=lossy)
     try:
-        r.spin(1.5)
+        r.spin(3.5)
         done = [e for e in r.events if e.kind == "canopen_configured"]
         assert r.node.proxies["rod11"].state == "PREOP" and done and done[0].detail["sdo_retries"] >= 5
     finally:
