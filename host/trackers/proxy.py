@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
+import time
 
 import numpy as np
 
@@ -26,7 +27,8 @@ from host.devices.sensors import TrackerProxy
 from host.node import NodeEvent
 
 TIP, BASE = 0, 1
-LOG_COLUMNS = ["t_clock_s", "t_run_s", "arrival_clock_s", "latency_s", "frame", "tracker_time_s", "body", "valid",
+LOG_COLUMNS = ["t_clock_s", "t_run_s", "t_blf_s", "arrival_clock_s", "latency_s", "frame", "tracker_time_s", "body",
+               "valid",
                "x_tracker_m", "y_tracker_m", "z_tracker_m", "qx", "qy", "qz", "qw", "x_m", "y_m", "z_m"]
 
 
@@ -152,9 +154,12 @@ class HostTrackerProxy(TrackerProxy):
         self._log.writerow(LOG_COLUMNS)
 
     def _write_log(self, fr) -> None:
+        clock = self.node.clock
+        # the clock of frames.blf: the run clock when simulated, the wall clock (epoch s) in real time (HostNode)
+        blf = fr.t + (time.time() - clock.now() if clock.is_real_time else 0.0)
         for body, b in sorted(fr.bodies.items()):
             p = self.to_base(b.position) if b.valid else np.full(3, math.nan)
-            self._log.writerow([f"{fr.t:.6f}", f"{fr.t - self._t_run0:.6f}", f"{fr.arrival_t:.6f}",
+            self._log.writerow([f"{fr.t:.6f}", f"{fr.t - self._t_run0:.6f}", f"{blf:.6f}", f"{fr.arrival_t:.6f}",
                                 f"{fr.latency_s:.6f}", fr.number,
                                 "" if fr.tracker_t is None else f"{fr.tracker_t:.6f}", body, int(b.valid),
                                 *(f"{v:.7g}" for v in b.position), *(f"{v:.7g}" for v in b.quaternion),

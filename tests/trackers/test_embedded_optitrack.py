@@ -74,3 +74,4 @@ def test_tension_step_with_optitrack_matches_the_native_tracker_within_noise(tmp
     span = float(tips[-1]["t_run_s"]) - float(tips[0]["t_run_s"])
     assert len(tips) == round(span / 0.01) + 1
     assert {round(float(r["latency_s"]), 6) for r in tips} == {0.004}
+    assert all(r["t_blf_s"] == r["t_clock_s"] for r in tips)          # simulated clock: frames.blf's clock
