@@ -138,7 +138,9 @@ def main() -> int:
     calls = [c for r in viewed for c in r["call_s"]]
     builds = [c for r in viewed for c in r["build_s"]]
     print(f"cycles per run: {len(plain[0]['cycle_s'])}; summaries identical with and without the view: {same}")
-    print(f"control cycle median: {c0 * 1e6:.0f} us without, {c1 * 1e6:.0f} us with the view (ratio {c1 / c0:.3f})")
+    print(f"control cycle median: {c0 * 1e6:.0f} us without, {c1 * 1e6:.0f} us with the view (ratio {c1 / c0:.3f}); "
+          "passes without " + ", ".join(f"{med(r['cycle_s']) * 1e6:.0f}" for r in plain) + " / with " +
+          ", ".join(f"{med(r['cycle_s']) * 1e6:.0f}" for r in viewed) + " us")
     print(f"control cycle p99:    {p0 * 1e6:.0f} us without, {p1 * 1e6:.0f} us with the view (ratio {p1 / p0:.3f})")
     print(f"publisher call without a snapshot: median {med(calls) * 1e6:.1f} us; with one (20 Hz wall): median "
           f"{med(builds) * 1e6:.0f} us, max {max(builds) * 1e6:.0f} us")
