@@ -13,7 +13,7 @@ typedef union {
     struct bench_wire_tracker0_command_t tracker;
 } fw_command_t;
 
-typedef struct {
+typedef struct fw_class_ops {
     const FW_ROM fw_class_t *table;
     uint8_t is_actuator;
     /* 0 when the COMMAND payload decodes and every signal is in its DBC range */

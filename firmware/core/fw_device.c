@@ -22,7 +22,7 @@ static const FW_ROM fw_class_ops_t *ops_of(uint8_t class_id)
     }
 }
 
-#define OPS(d) ops_of((d)->desc->class_id)
+#define OPS(d) ((d)->ops)
 #define AFTER(a, b) ((int32_t)((a) - (b)) >= 0)   /* time a at or after time b (wrap-safe) */
 
 /* -- helpers ------------------------------------------------------------------------------------- */
@@ -185,6 +185,7 @@ void fw_board_init(const FW_ROM fw_device_desc_t *descs, uint8_t n, uint32_t now
         fw_device_t *d = &fw_board.dev[i];
         d->desc = &descs[i];
         d->index = i;
+        d->ops = ops_of(descs[i].class_id);
         d->cls = OPS(d)->table;
         load_power_on_config(d);
         OPS(d)->init_physics(d);

@@ -60,6 +60,8 @@ typedef struct {
        division in the per-tick path: an ATmega328P has about 16,000 cycles per 1 ms tick for all devices) */
     int32_t cfg_vmax, cfg_lo, cfg_hi;            /* the fixed-point values they were made from */
     int32_t cap_mhz, lo_steps, hi_steps, lo_fault_steps, hi_fault_steps;
+    int32_t wire_per_step_q16;                   /* STATUS position units (1e-7 m) per step, * 2^16 */
+    int32_t steps_per_wire_q24;                  /* steps per 1e-7 m, * 2^24 (commands: no 64-bit division) */
 } fw_stepper_t;
 
 typedef struct {
@@ -77,15 +79,20 @@ typedef struct {
     int32_t ring[FW_LC_RING];
     uint8_t head, count, averaging, new_sample, saturated;
     uint32_t next_sample_t;
+    int32_t cfg_rate;                /* sample_rate (mHz) the period was computed from */
+    uint32_t period_us;
 } fw_loadcell_t;
 
 typedef struct {
     uint8_t streaming;
 } fw_tracker_t;
 
+struct fw_class_ops;
+
 typedef struct {
     const FW_ROM fw_device_desc_t *desc;
     const FW_ROM fw_class_t *cls;
+    const FW_ROM struct fw_class_ops *ops;   /* the class behaviour (resolved once at power-on) */
     uint8_t index;
     uint8_t state, fault_code, hb_counter, malformed_emcy_sent;
     uint16_t rx_errors, boots;

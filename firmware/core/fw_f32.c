@@ -87,11 +87,13 @@ int32_t fw_f32_mul(uint32_t bits, int32_t x, int32_t mult, int32_t div)
         e++;
     }
     p *= am;                                      /* < 2^63 */
-    while (p != 0u && p < ((uint64_t)1 << 54)) {  /* scale up before dividing: keep precision */
-        p <<= 1;
-        e--;
+    if (div > 1) {                                /* (div == 1, the load cell's case: no 64-bit division) */
+        while (p != 0u && p < ((uint64_t)1 << 54)) {   /* scale up before dividing: keep precision */
+            p <<= 1;
+            e--;
+        }
+        p = (p + (uint64_t)div / 2u) / (uint64_t)div;
     }
-    p = (p + (uint64_t)div / 2u) / (uint64_t)div;
     r = shift_round_sat(p, e);
     return neg ? -r : r;
 }

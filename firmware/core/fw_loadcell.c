@@ -35,19 +35,22 @@ static uint8_t clamp_n(int32_t n)
 static int32_t mean_sub(const fw_device_t *d, int32_t n)
 {
     const fw_loadcell_t *l = &d->u.loadcell;
-    int64_t sum = 0;
-    uint8_t k, m = clamp_n(n);
+    int32_t sum = 0, q, r;                       /* |sum| <= 64 * 2^23: 32 bits suffice */
+    uint8_t k, m = clamp_n(n), i;
     if (l->count == 0u) {
         return fw_param(d, FW_P_LOADCELL_OFFSET);
     }
     if (m > l->count) {
         m = l->count;
     }
+    i = l->head;
     for (k = 0; k < m; k++) {
-        sum += l->ring[(uint8_t)(l->head + FW_LC_RING - 1u - k) % FW_LC_RING];
+        i = i == 0u ? (uint8_t)(FW_LC_RING - 1u) : (uint8_t)(i - 1u);
+        sum += l->ring[i];
     }
-    sum *= SUB;
-    return (int32_t)(sum >= 0 ? (sum + m / 2) / m : -((-sum + m / 2) / m));
+    q = sum / m;                                 /* mean * 16, rounded: q * 16 + (r * 16) / m */
+    r = sum - q * m;
+    return q * SUB + (r * SUB + (r >= 0 ? m / 2 : -(m / 2))) / m;
 }
 
 static void tare(fw_device_t *d)
@@ -103,6 +106,7 @@ static void reset_outputs(fw_device_t *d)
     l->next_sample_t = d->boot_t;
     l->new_sample = 0;
     l->saturated = 0;
+    l->cfg_rate = -1;
 }
 
 static void safe_state(fw_device_t *d)
@@ -131,9 +135,14 @@ static void physics(fw_device_t *d, uint32_t t, uint32_t dt_us)
 {
     fw_loadcell_t *l = &d->u.loadcell;
     int32_t rate_mhz = fw_param(d, FW_P_LOADCELL_SAMPLE_RATE);
-    uint32_t period = (uint32_t)(1000000000ul / (uint32_t)(rate_mhz > 0 ? rate_mhz : 1));
+    uint32_t period;
     uint8_t guard = 0;
     (void)dt_us;
+    if (rate_mhz != l->cfg_rate) {                 /* the division only when sample_rate changed */
+        l->cfg_rate = rate_mhz;
+        l->period_us = (uint32_t)(1000000000ul / (uint32_t)(rate_mhz > 0 ? rate_mhz : 1));
+    }
+    period = l->period_us;
     while ((int32_t)(t - l->next_sample_t) >= 0 && guard++ < 64u) {
         sample(d, l->next_sample_t);
         l->next_sample_t += period;

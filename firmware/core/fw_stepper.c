@@ -24,17 +24,21 @@ static int32_t step_pm(const fw_device_t *d)
     return s > 0 ? s : 1;
 }
 
-static int32_t steps_to_nm(const fw_device_t *d, int32_t steps)
+/* STATUS position (1e-7 m) of a step count: one 64-bit multiply and a shift, no division */
+static int32_t steps_to_wire(const fw_device_t *d, int32_t steps)
 {
-    return (int32_t)(((int64_t)steps * step_pm(d) + (steps >= 0 ? 500 : -500)) / 1000);
+    return (int32_t)(((int64_t)steps * d->u.stepper.wire_per_step_q16 + 0x8000) >> 16);
 }
 
-/* round(nm / step) */
-static int32_t nm_to_steps(const fw_device_t *d, int32_t nm)
+/* steps for a length in 1e-7 m (round to nearest) */
+static int32_t wire_to_steps(const fw_device_t *d, int32_t wire)
 {
-    int64_t num = (int64_t)nm * 1000;
-    int64_t s = step_pm(d);
-    return (int32_t)(num >= 0 ? (num + s / 2) / s : -((-num + s / 2) / s));
+    return (int32_t)(((int64_t)wire * d->u.stepper.steps_per_wire_q24 + ((int64_t)1 << 23)) >> 24);
+}
+
+static int32_t steps_to_nm(const fw_device_t *d, int32_t steps)
+{
+    return steps_to_wire(d, steps) * 100;
 }
 
 static int decode(const uint8_t *data, uint8_t dlc, fw_command_t *cmd)
@@ -92,14 +96,18 @@ static void apply(fw_device_t *d, const fw_command_t *cmd, uint32_t t)
     s->mode = c->mode;
     s->stopping = 0;
     s->target = c->mode == POSITION ? c->position_setpoint * 100 : (c->mode == VELOCITY ? c->velocity_setpoint * 100 : 0);
-    s->target_steps = c->mode == POSITION ? nm_to_steps(d, s->target)
-                                          : (int32_t)((int64_t)s->target * 1000000 / step_pm(d));
+    s->target_steps = c->mode == POSITION ? wire_to_steps(d, c->position_setpoint)
+                                          : wire_to_steps(d, c->velocity_setpoint * 1000);   /* millisteps/s */
     fw_hal_stepper_enable(d->index, s->mode != DISABLE);
 }
 
 static void init_physics(fw_device_t *d)
 {
-    memset(&d->u.stepper, 0, sizeof d->u.stepper);
+    fw_stepper_t *s = &d->u.stepper;
+    memset(s, 0, sizeof *s);
+    /* the step in the wire's 1e-7 m units, both ways, in fixed point (64-bit division once, here) */
+    s->wire_per_step_q16 = (int32_t)(((int64_t)step_pm(d) * 65536 + 50000) / 100000);
+    s->steps_per_wire_q24 = (int32_t)(((int64_t)100000 * ((int64_t)1 << 24) + step_pm(d) / 2) / step_pm(d));
 }
 
 static void reset_outputs(fw_device_t *d)
@@ -219,12 +227,14 @@ static void send_status(fw_device_t *d, uint32_t t)
     struct bench_wire_motor0_status_t st;
     struct bench_wire_motor0_status2_t st2;
     uint8_t buf[8];
-    int32_t pos = steps_to_nm(d, s->steps), at;
-    int32_t v_nm_s = (int32_t)((int64_t)s->rate_mhz * step_pm(d) / 1000000);
+    int32_t wire = steps_to_wire(d, s->steps), pos = wire * 100, at;
+    /* velocity in 1e-7 m/s x 1000: millisteps/s x (1e-7 m per step) */
+    int32_t v_wire_k = (int32_t)(((int64_t)s->rate_mhz * s->wire_per_step_q16) >> 16);
+    int32_t v_nm_s = v_wire_k / 10;
     int32_t following = s->mode == POSITION ? s->target - pos : 0;
     (void)t;
-    st.position = fw_clip((pos >= 0 ? pos + 50 : pos - 50) / 100, FW_WIRE_MOTOR_STATUS_POSITION_MIN, FW_WIRE_MOTOR_STATUS_POSITION_MAX);
-    st.velocity = (int16_t)fw_clip(v_nm_s / 10000, FW_WIRE_MOTOR_STATUS_VELOCITY_MIN, FW_WIRE_MOTOR_STATUS_VELOCITY_MAX);
+    st.position = fw_clip(wire, FW_WIRE_MOTOR_STATUS_POSITION_MIN, FW_WIRE_MOTOR_STATUS_POSITION_MAX);
+    st.velocity = (int16_t)fw_clip(v_wire_k / 100000, FW_WIRE_MOTOR_STATUS_VELOCITY_MIN, FW_WIRE_MOTOR_STATUS_VELOCITY_MAX);
     st.current = (int16_t)fw_clip(s->mode != DISABLE ? d->desc->model[FW_M_HOLDING_UA] / 1000 : 0,
                                   FW_WIRE_MOTOR_STATUS_CURRENT_MIN, FW_WIRE_MOTOR_STATUS_CURRENT_MAX);
     bench_wire_motor0_status_pack(buf, &st, sizeof buf);
