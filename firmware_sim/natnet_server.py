@@ -229,4 +229,5 @@ class NatNetServer:
         return min(due, self._outgoing[0][0]) if self._outgoing else due
 
     def close(self) -> None:
-        self.transport.close()
+        if self.transport is not None:
+            self.transport.close()

@@ -61,14 +61,17 @@ class NatNetTrackerFirmware(TrackerFirmware):
                                  euler_xyz_deg(model.frame_rotation_deg), np.array(model.frame_offset_m),
                                  cfg.tip_body, cfg.base_body or 0xFFFF, base_markers, model.clock_hz,
                                  cfg.command_port, cfg.data_port)
-        self.server = NatNetServer(self.world, rng, LoopbackTransport(network_for(bench), cfg.command_port,
-                                                                      cfg.data_port), t0)
+        self._bench = bench
+        # the transport is chosen at the first tick (a firmware built only for its plant, e.g. by the live view,
+        # never ticks, so it never takes the bench's address): UDP if attach_udp came first, else loopback
+        self.server = NatNetServer(self.world, rng, None, t0)
 
     def attach_udp(self, command_port: int | None = None, data_port: int | None = None) -> int:
         """Serve on 127.0.0.1 UDP instead of the loopback network; returns the command port bound."""
         transport = UdpTransport(command_port if command_port is not None else self.world.command_port,
                                  data_port if data_port is not None else self.world.data_port)
-        self.server.transport.close()
+        if self.server.transport is not None:
+            self.server.transport.close()
         self.server.transport = transport
         return transport.command_port
 
@@ -76,6 +79,9 @@ class NatNetTrackerFirmware(TrackerFirmware):
         """Not a CAN node: no heartbeat, status or EMCY frame ever leaves."""
 
     def tick(self, t: float, dt: float) -> None:
+        if self.server.transport is None:
+            cfg = self.host_config
+            self.server.transport = LoopbackTransport(network_for(self._bench), cfg.command_port, cfg.data_port)
         self.server.service(t, self.markers_true[0], self.sensor.mode, self.sensor.noise_std)
 
     def next_wake(self, t: float) -> float:

@@ -19,8 +19,9 @@ def make_source(config, bench, clock):
         from host.trackers.natnet import NatNetSource
         from protocol.loopback_net import existing_network, network_for
 
-        net = network_for(bench) if not clock.is_real_time else existing_network(bench)
-        return NatNetSource(config, net)
+        if not clock.is_real_time:
+            return NatNetSource(config, network_for(bench))
+        return NatNetSource(config, find_network=lambda: existing_network(bench))
     if config.driver == "ndi":
         from host.trackers.ndi import NdiSource
 

@@ -4,7 +4,7 @@ The client sends CONNECT ("Ping") to Motive's command port from one UDP socket b
 address; Motive answers SERVERINFO and from then on sends every frame of data unicast to that socket.
 MODELDEF is requested once connected (rigid-body names and marker offsets, kept for the run's record), a
 KEEPALIVE goes out every ``KEEPALIVE_S`` so Motive keeps the client, and CONNECT is repeated every
-``RETRY_S`` until the server answers.  Multicast is never joined (NatNet's default group 239.255.42.99
+``RETRY_S`` (0.1 s) until the server answers.  Multicast is never joined (NatNet's default group 239.255.42.99
 leaves the machine).  Packets are decoded with ``natnet.data_frame.DataFrame`` etc. (PyPI natnet 0.3.0),
 whose own ``NatNetClient`` binds its data socket to every interface; here only ``local`` is bound.
 
@@ -24,7 +24,8 @@ from host.trackers.source import BodySample, Frame, TrackerSource
 NAT_CONNECT, NAT_SERVERINFO, NAT_REQUEST_MODELDEF, NAT_MODELDEF, NAT_FRAMEOFDATA, NAT_KEEPALIVE = 0, 1, 4, 5, 7, 10
 NAT_DISCONNECT = 9
 KEEPALIVE_S = 1.0
-RETRY_S = 0.5
+RETRY_S = 0.1                    # CONNECT again until the server answers (a simulator binds at its first tick)
+LOOKUP_S = 0.5                   # real time: how long an in-process simulator has to take the server's address
 DEFAULT_CLOCK_HZ = 10_000_000    # assumed when SERVERINFO carries no frequency: Windows' 10 MHz performance counter
 
 
@@ -88,12 +89,17 @@ class _LoopbackLink:
 class NatNetSource(TrackerSource):
     driver = "natnet"
 
-    def __init__(self, config, network=None) -> None:
-        """``network``: a protocol.loopback_net network (embedded simulator); None: UDP sockets."""
+    def __init__(self, config, network=None, find_network=None) -> None:
+        """``network``: a protocol.loopback_net network (embedded run on the simulated clock); else
+        ``find_network()`` -> the network of an in-process simulator or None, asked until that simulator
+        serves the address or ``LOOKUP_S`` has passed (embedded run in real time), then UDP sockets."""
         self.config = config
-        server = (config.server, config.command_port)
-        self.link = _LoopbackLink(network, config.local, server) if network is not None else \
-            _UdpLink(config.local, server)
+        self.server = (config.server, config.command_port)
+        self._find_network = find_network
+        self._open_t: float | None = None
+        self.link = _LoopbackLink(network, config.local, self.server) if network is not None else None
+        if self.link is None and find_network is None:
+            self.link = _UdpLink(config.local, self.server)
         self.version = None
         self.server_name: str | None = None
         self.clock_hz = DEFAULT_CLOCK_HZ
@@ -105,7 +111,20 @@ class NatNetSource(TrackerSource):
         self.frames = 0
 
     def open(self, now: float) -> None:
+        self._open_t = now
+        if self.link is not None:
+            self._connect(now)
+
+    def _choose_link(self, now: float) -> bool:
+        net = self._find_network()
+        if net is not None and self.server in net.bound:
+            self.link = _LoopbackLink(net, self.config.local, self.server)
+        elif now - (self._open_t if self._open_t is not None else now) >= LOOKUP_S:
+            self.link = _UdpLink(self.config.local, self.server)
+        else:
+            return False
         self._connect(now)
+        return True
 
     def _connect(self, now: float) -> None:
         self.link.send(_request(NAT_CONNECT, "Ping"), now)
@@ -117,6 +136,8 @@ class NatNetSource(TrackerSource):
         from natnet.packet_buffer import PacketBuffer
         from natnet.server_info import ServerInfo
 
+        if self.link is None and not self._choose_link(now):
+            return []
         out = []
         for arrival, data in self.link.receive(now):
             if len(data) < 4:
@@ -172,6 +193,8 @@ class NatNetSource(TrackerSource):
                      {k: np.array([p for _, p in sorted(v)], float) for k, v in markers.items()}, float(s.timestamp))
 
     def close(self) -> None:
+        if self.link is None:
+            return
         try:
             if self.version is not None:
                 self.link.send(_request(NAT_DISCONNECT), 0.0)

@@ -29,7 +29,8 @@ duration_s = 0.2
 type = "move"
 name = "pull-tendon-1"
 setpoints = {{ "tendon:1" = 0.001 }}
-settle_s = 0.25
+tolerance_m = 1e-5
+settle_s = 0.3
 """
 
 NOISE_M = 0.105e-3           # both benches' tracker noise_m

@@ -159,3 +159,20 @@ def test_an_embedded_run_with_an_ndi_tracker_aborts_at_arming_and_says_why(tmp_p
     assert not result.ok and "no heartbeat from tracker" in result.reason
     errors = [e for e in events if e["type"] == "tracker_error"]
     assert errors and "embedded run" in errors[0]["error"] and not (tmp_path / "aurora").exists()
+
+
+def test_a_simulated_tracker_built_only_for_its_plant_takes_no_address():
+    """The live view builds the bench's firmware for its plant (never ticked): it must neither take the bench's
+    NatNet address from the simulator nor make a real-time host on a real bench look for one in-process."""
+    from firmware_sim.registry import make_firmware
+    from protocol.codec import get_codec
+    from protocol.loopback_net import existing_network
+    from protocol.spec import load_spec
+
+    bench = load_bench(OPTITRACK)
+    spec, codec = load_spec(), get_codec()
+    first = make_firmware(bench, bench.device("tracker"), spec, codec, 0)
+    second = make_firmware(bench, bench.device("tracker"), spec, codec, 0)     # no "address already bound"
+    assert existing_network(bench) is None and first.server.transport is None
+    second.tick(0.0, 0.001)                                                    # a simulated one takes it then
+    assert ("127.0.0.1", 1510) in existing_network(bench).bound
