@@ -5,7 +5,8 @@
     runner.run()
 
 Per call the publisher builds a snapshot (plain data copied from the device proxies; no frame is sent,
-no lock is waited on) at most ``rate_hz`` times per second of wall time, and on the safe stop.  The shape
+no lock is waited on) at most ``rate_hz`` times per second of wall time while someone reads the box (none
+after IDLE_S without a reader: a run with the page closed pays nothing), and always on the safe stop.  The shape
 comes from the embedded simulator's plant, or from a ``ShapeWorker`` thread (a live bus: the model is
 solved there, never in the control loop).
 
@@ -22,6 +23,8 @@ import time
 
 from host.view.shape import plant_shape
 from host.view.snapshot import EventTail, device_rows, markers, signal_values
+
+IDLE_S = 1.0      # no reader (page, websocket, /api/state) for this long: the publisher builds no snapshot
 
 
 class _EventTee:
@@ -83,6 +86,8 @@ class RunPublisher:
                 wall = time.monotonic()
         if not final and wall - self._last_wall < self.period_s:
             return
+        if not final and self.published and self.box.idle_s() > IDLE_S:
+            return          # nobody has looked for IDLE_S: build nothing (the next look wakes it up)
         self._last_wall = wall
         self.box.publish(self.snapshot(runner, final))
         self.published += 1

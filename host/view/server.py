@@ -30,6 +30,7 @@ import ipaddress
 import json
 import secrets
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 STATIC_DIR = Path(__file__).with_name("static")
@@ -70,6 +71,7 @@ class ViewServer:
         self._runner = None
         self._ready = threading.Event()
         self._error: BaseException | None = None
+        self._state_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vsbench-view-state")
 
     # -- life cycle ----------------------------------------------------------------------------
     @property
@@ -132,6 +134,7 @@ class ViewServer:
         if self._loop is not None and self._thread is not None and self._thread.is_alive():
             self._loop.call_soon_threadsafe(self._loop.stop)
             self._thread.join(timeout=5.0)
+        self._state_pool.shutdown(wait=False, cancel_futures=True)
 
     # -- access --------------------------------------------------------------------------------
     def _token_ok(self, given: str | None) -> bool:
@@ -197,10 +200,15 @@ class ViewServer:
                 t = float(request.query["t"])
             except ValueError:
                 return web.json_response({"error": f"t={request.query['t']!r} is not a number"}, status=400)
-        snap = self.source.state(t)
+        snap = await self._source_state(t)
         if snap is None:
             return web.json_response({"error": "no state yet"}, status=503)
         return web.Response(text=self._text(snap), content_type="application/json")
+
+    async def _source_state(self, t):
+        """``source.state(t)`` off the event loop (a replay solves the model; a run may wait for a fresh
+        snapshot), one call at a time (the model is not shared between threads)."""
+        return await asyncio.get_running_loop().run_in_executor(self._state_pool, self.source.state, t)
 
     def _text(self, snap: dict) -> str:
         seq = snap.get("seq")
@@ -247,7 +255,7 @@ class ViewServer:
                             t = float(json.loads(msg.data)["t"])
                         except (ValueError, KeyError, TypeError):
                             t = None
-                        snap = self.source.state(t)
+                        snap = await self._source_state(t)
                         if snap is not None and (pending is None or pending.done()):
                             pending = asyncio.ensure_future(ws.send_str(dumps(snap)))
                     reader = asyncio.ensure_future(ws.receive())

@@ -14,12 +14,15 @@ A snapshot is a dict of JSON-ready values (str, int, float or None, lists, dicts
      "finished": bool, "reason": str or None}
 
 ``SnapshotBox`` holds the latest one: ``publish`` swaps a reference (the writer never waits for a
-reader), ``latest`` returns (seq, snapshot).  Readers must not modify what they get.
+reader), ``latest`` returns (seq, snapshot) and notes that someone is watching (``idle_s``: wall seconds since
+the last read, so that a writer may skip building snapshots nobody reads).  Readers must not modify what they
+get.
 """
 from __future__ import annotations
 
 import math
 import threading
+import time
 
 EVENT_HISTORY = 30            # events per snapshot (they are half of its JSON: 15 kB at 60 on yang-sma)
 RESULT_EVENTS = ("stiffness", "pose", "tip_error")
@@ -33,17 +36,29 @@ class SnapshotBox:
         self._lock = threading.Lock()
         self._seq = 0
         self._snapshot: dict | None = None
+        self._read_wall = time.monotonic()
+        self._published_wall = -math.inf
 
     def publish(self, snapshot: dict) -> int:
-        with self._lock:           # held for two assignments only
+        with self._lock:           # held for a few assignments only
             self._seq += 1
             snapshot["seq"] = self._seq
             self._snapshot = snapshot
+            self._published_wall = time.monotonic()
             return self._seq
 
     def latest(self) -> tuple[int, dict | None]:
         with self._lock:
+            self._read_wall = time.monotonic()
             return self._seq, self._snapshot
+
+    def idle_s(self) -> float:
+        """Wall seconds since the last ``latest()``."""
+        return time.monotonic() - self._read_wall
+
+    def age_s(self) -> float:
+        """Wall seconds since the last ``publish`` (inf before the first)."""
+        return time.monotonic() - self._published_wall
 
 
 def plain(value):

@@ -7,6 +7,8 @@ import time
 from host.view import layout
 
 STOPPED_STATES = ("STOPPED", "FAULT")     # what `vsbench stop` accepts as a device's confirmation
+STALE_S = 0.2          # a run's snapshot older than this (wall) was published before anyone looked again
+FRESH_WAIT_S = 0.5     # how long /api/state waits for the fresh one
 
 
 def wait_stopped(box, timeout_s: float, newer_than: int = 0) -> dict:
@@ -40,7 +42,17 @@ class RunSource:
                            paced_speed=self.publisher.speed)
 
     def state(self, t: float | None = None) -> dict | None:
-        return self.box.latest()[1]
+        """The latest snapshot; after a while without readers (the publisher then builds none) the next
+        fresh one, waited for up to FRESH_WAIT_S."""
+        seq, snap = self.box.latest()
+        if snap is not None and not snap.get("finished") and self.box.age_s() > STALE_S:
+            end = time.monotonic() + FRESH_WAIT_S
+            while time.monotonic() < end:
+                time.sleep(0.01)
+                newer, fresh = self.box.latest()
+                if newer != seq:
+                    return fresh
+        return snap
 
     def stop(self, timeout_s: float = 3.0) -> dict:
         seq, _ = self.box.latest()

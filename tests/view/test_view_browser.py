@@ -82,13 +82,16 @@ def test_live_page_draws_the_backbone_and_a_changing_device_table(browser, live_
     axes, inked = page.eval(AXES_ONLY % (INKED_PIXELS % "shape")), page_inked(page, "shape")
     assert inked > axes + 1500, f"backbone not drawn: {inked} inked pixels, {axes} with the axes alone"
     # what a person sees changes: the clock, the status ages, the signal readouts
-    table1 = page.eval("document.querySelector('#devices tbody').innerText")
     time1, frames1 = page.eval("document.getElementById('time').textContent"), page.eval("window.vsbenchView.frames")
-    time.sleep(0.6)
-    table2 = page.eval("document.querySelector('#devices tbody').innerText")
+    tables = set()
+    for _ in range(12):           # the ages step by the control period: samples off the 0.1 s heartbeat grid
+        tables.add(page.eval("document.querySelector('#devices tbody').innerText"))
+        if len(tables) > 1:
+            break
+        time.sleep(0.17)
     time2, frames2 = page.eval("document.getElementById('time').textContent"), page.eval("window.vsbenchView.frames")
-    assert float(time2) > float(time1) and frames2 >= frames1 + 5, (time1, time2, frames1, frames2)
-    assert table1 != table2, "device table did not change"
+    assert float(time2) > float(time1) and frames2 >= frames1 + 2, (time1, time2, frames1, frames2)
+    assert len(tables) > 1, "device table did not change"
     assert page.eval("document.getElementById('step').textContent").startswith("step 3 watch")
     assert page.eval(ALARM_ROWS) == []
     # the live plots have lines: the positions plot is inked beyond its frame

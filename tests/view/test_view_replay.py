@@ -158,3 +158,39 @@ def test_snapshot_helpers():
     assert box.publish(first) == 1 and box.publish({"t": 2}) == 2
     seq, snap = box.latest()
     assert seq == 2 and snap["t"] == 2 and snap["seq"] == 2 and first["seq"] == 1
+
+
+def test_publisher_builds_snapshots_only_while_someone_reads():
+    """The run's publisher: a first snapshot, then none while nobody has read the box for IDLE_S, a fresh one
+    as soon as someone reads again, and always the one after the safe stop."""
+    from types import SimpleNamespace
+
+    from host.view.publish import IDLE_S, RunPublisher
+    from host.view.snapshot import SnapshotBox
+
+    class Runner:
+        clock = SimpleNamespace(is_real_time=True, now=lambda: 5.0)
+        node = SimpleNamespace(proxies={})
+        bench = SimpleNamespace(name="b", robot="none")
+        sequence = SimpleNamespace(name="s")
+        operator = None
+        step_stack, leaf_done, leaf_total, progress_label = [], 0, 0, ""
+
+        def rel(self, t=None):
+            return 1.0
+
+    box, runner = SnapshotBox(), Runner()
+    publisher = RunPublisher(box, rate_hz=20.0)
+
+    def cycle():
+        publisher._last_wall = -1e9        # past the 20 Hz throttle
+        publisher(runner)
+        return box._seq                    # the sequence number, without reading (a read wakes it up)
+    assert cycle() == 1 and publisher.errors == 0
+    box._read_wall -= IDLE_S + 0.5         # nobody has looked for longer than IDLE_S
+    assert cycle() == 1 and cycle() == 1
+    assert box.latest()[0] == 1            # someone looks ...
+    assert cycle() == 2                    # ... and the next cycle builds again
+    box._read_wall -= IDLE_S + 0.5
+    runner.stopped = {}                    # after the safe stop: always
+    assert cycle() == 3 and box.latest()[1]["finished"] is True
