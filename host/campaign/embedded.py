@@ -21,33 +21,29 @@ class EmbeddedResult:
 def run_embedded(sequence, bench, out: str | Path, *, seed: int = 0, plots: bool = True) -> EmbeddedResult:
     """Run ``sequence`` on ``bench``'s simulator into ``out`` (a new directory; refused if it holds a run)."""
     from firmware_sim.simulator import Simulator
-    from protocol.clock import SimClock
-    from protocol.transport import BusConfig, open_bus
-
     from host.node import HostNode
     from host.run import Runner, SimOperator
     from host.rundir import RunDir
+    from protocol.clock import SimClock
+    from protocol.transport import BusConfig, open_bus
 
     cfg = BusConfig("virtual", f"vsbench-campaign-{os.getpid()}-{next(_channels)}")
     clock = SimClock()
     sim_bus = open_bus(cfg)
     host_bus = open_bus(cfg)
-    rundir = None
     try:
         sim = Simulator(bench, sim_bus, clock, seed=seed)
         rundir = RunDir(out)
         node = HostNode(bench, host_bus, clock, rundir.frames, tick=sim.step_until)
-        runner = Runner(bench, sequence, node, rundir, SimOperator(sim), mode="embedded")
-        try:
-            result = runner.run()
-        finally:
-            node.close()
+    except BaseException:
+        sim_bus.shutdown()
+        host_bus.shutdown()
+        raise
+    try:
+        result = Runner(bench, sequence, node, rundir, SimOperator(sim), mode="embedded").run()
     finally:
-        for bus in (sim_bus, host_bus):
-            try:
-                bus.shutdown()
-            except Exception:     # python-can virtual: already shut down by the node
-                pass
+        node.close()          # shuts the host's bus
+        sim_bus.shutdown()
     if plots:
         from host.rundir.plots import make_plots
         make_plots(rundir.path)

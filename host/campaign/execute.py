@@ -145,7 +145,7 @@ def _run(client, todo, out: Path, camp, rows: dict, bar, axes, retries: int, plo
         p = futures[fut]
         try:
             row = fut.result()
-        except Exception as exc:   # KilledWorker after too many deaths, or a failure past its retries
+        except Exception as exc:  # noqa: BLE001 - KilledWorker after too many deaths, or a failure past its retries
             lost += 1
             rows[p.key] = {"index": p.index, "key": p.key, "seed": p.seed, "sample": p.sample, **p.axes,
                            "status": "lost", "reason": f"{type(exc).__name__}: {exc}"}

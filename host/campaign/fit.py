@@ -75,10 +75,9 @@ def _num(doc, kp, v, what) -> float:
 
 def load_fit(path: str | Path) -> FitSpec:
     """Parse and check a fit file and the runs it names; FileError ``path:line: ...``."""
-    from protocol.bench_file import parse_bench
-
     from host.campaign import presets
     from host.campaign.worker import BENCH_FILE, POINT_FILE
+    from protocol.bench_file import parse_bench
 
     doc = TomlFile.load(path)
     for k in doc.data:
@@ -226,9 +225,8 @@ def pose_observations(run_dir: str | Path) -> list[dict]:
 
 @functools.lru_cache(maxsize=64)
 def _solver(module: str, name: str, overrides_json: str):
-    from models.tendon import WarmTendonSolver
-
     from host.campaign import presets
+    from models.tendon import WarmTendonSolver
     return WarmTendonSolver(presets.build(module, name, json.loads(overrides_json)))
 
 
@@ -297,11 +295,10 @@ def _plant(bench_file: str, module: str, name: str, overrides_json: str):
     import os
 
     from firmware_sim.simulator import Simulator
+    from host.campaign import presets
     from protocol.bench_file import parse_bench
     from protocol.clock import SimClock
     from protocol.transport import BusConfig, open_bus
-
-    from host.campaign import presets
 
     doc = TomlFile.load(bench_file)
     derived = presets.register_override(module, name, json.loads(overrides_json))

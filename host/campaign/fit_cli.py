@@ -9,9 +9,8 @@ from pathlib import Path
 
 
 def run_fit(path: str, args) -> int:
-    from protocol.tomlfile import FileError
-
     from host.campaign.fit import fit, load_fit
+    from protocol.tomlfile import FileError
 
     try:
         spec = load_fit(path)

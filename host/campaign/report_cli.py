@@ -14,8 +14,9 @@ def report_campaign(out: str, plots: bool = True) -> int:
         print(f"vsbench report: error: {exc}", file=sys.stderr)
         return 2
     if plots:
-        from host.campaign.plots import make_campaign_plots
         import json
+
+        from host.campaign.plots import make_campaign_plots
         spec = json.loads((Path(out) / "campaign.json").read_text(encoding="utf-8")).get("spec", {})
         make_campaign_plots(out, spec)
         page = campaign_page(out)

@@ -30,11 +30,10 @@ def completed_row(out: Path, key: str) -> dict | None:
 
 
 def _load_inputs(stage: Path, payload: dict):
-    from protocol.bench_file import parse_bench
-    from protocol.tomlfile import TomlFile
-
     from host.campaign import presets
     from host.sequence import load_sequence
+    from protocol.bench_file import parse_bench
+    from protocol.tomlfile import TomlFile
 
     doc = TomlFile.load(stage / BENCH_FILE)
     if payload.get("preset"):
@@ -78,7 +77,7 @@ def run_point(payload: dict, out_dir: str, metrics: list | None = None, plots: b
                    (ran.plant_last_error if ran.plant_model_failures else ""),
                    plant_model_failures=ran.plant_model_failures)
         row.update(select_metrics(run_metrics(summary), tuple(metrics) if metrics else None))
-    except Exception as exc:   # a bad point or a bug: a row that says so, never a lost run
+    except Exception as exc:  # noqa: BLE001 - a bad point or a bug: a row that says so, never a lost run
         row.update(status="error", reason=f"{type(exc).__name__}: {exc}", plant_model_failures=0)
         (stage / "campaign_error.txt").write_text(traceback.format_exc(), encoding="utf-8")
     row["wall_s"] = round(time.monotonic() - t0, 3)

@@ -65,9 +65,8 @@ def run(args: argparse.Namespace) -> int:
 def _run_campaign(path: str, args) -> int:
     from pathlib import Path
 
-    from protocol.tomlfile import FileError
-
     from host.campaign.spec import load_campaign
+    from protocol.tomlfile import FileError
 
     try:
         camp = load_campaign(path)
@@ -92,7 +91,7 @@ def _run_campaign(path: str, args) -> int:
         from host.campaign.plots import make_campaign_plots
         try:
             make_campaign_plots(out, camp.spec_dict())
-        except Exception as exc:   # plots are a convenience; the table is on disk
+        except Exception as exc:  # noqa: BLE001 - plots are a convenience; the table is on disk
             print(f"vsbench campaign: warning: plots failed: {exc}", file=sys.stderr)
     counts: dict[str, int] = {}
     for r in outcome.rows:
