@@ -1,7 +1,10 @@
 """SMA current driver: a current-regulated PWM stage heating an SMA coil spring.
 
-Temperature follows ``models.sma_thermal`` (paper 000 Table 2 values; exact zero-order-hold update over
-each substep, so a constant current gives the analytic first-order step response).  The driver's
+Temperature follows ``models.sma_thermal``: by default the one-node model with paper 000 Table 2 values
+(its keys may be set in ``[devices.model]``); ``thermal_preset = "yang-sma"`` selects a named preset of
+``models.sma_thermal.PRESETS`` instead (the two-node wire + body network the rod-driven lock chain uses:
+the same object).  Either way an exact zero-order-hold update over each substep, so a constant current
+gives the analytic step response; STATUS reports the wire temperature.  The driver's
 current loop is first order (``current_time_constant_s``); the PWM duty needed is I R / V_supply and is
 capped by ``max_duty`` (the current is then limited and ``limited`` is set).  Above ``overtemp_limit``
 the driver latches FAULT OVER_TEMPERATURE and switches the current off (safe state: current off).
@@ -13,12 +16,17 @@ from dataclasses import dataclass, fields
 
 from firmware_sim.base import Firmware
 from firmware_sim.params import Table
-from models.sma_thermal import SmaThermalParams, step_temperature_c
+from models.sma_thermal import (
+    PRESETS,
+    SmaThermalParams,
+    TwoNodeSmaThermal,
+    step_temperature_c,
+)
 
 
 @dataclass(frozen=True)
 class SmaDriverModel:
-    thermal: SmaThermalParams = SmaThermalParams()
+    thermal: SmaThermalParams | TwoNodeSmaThermal = SmaThermalParams()
     supply_voltage_v: float = 12.0            # assumed driver supply (paper 000: driver not specified)
     current_time_constant_s: float = 1e-3     # assumed current-loop response
     pwm_frequency_hz: float = 20000.0         # assumed; informative (the mean power is what heats)
@@ -27,10 +35,22 @@ class SmaDriverModel:
     @classmethod
     def parse(cls, t: Table) -> "SmaDriverModel":
         d = SmaThermalParams()
-        thermal = {}
-        for f in fields(SmaThermalParams):
-            thermal[f.name] = t.number(f.name, getattr(d, f.name), -50.0 if f.name == "ambient_c" else 1e-9, 1e6)
-        th = SmaThermalParams(**thermal)
+        preset = t.text("thermal_preset", None) if "thermal_preset" in t.raw else None
+        if preset is not None:
+            if preset not in PRESETS:
+                raise t.error("thermal_preset", f"{t.label}.thermal_preset: {preset!r} is not one of "
+                                                f"{', '.join(sorted(PRESETS))}")
+            clash = [f.name for f in fields(SmaThermalParams) if f.name in t.raw]
+            if clash:
+                raise t.error(clash[0], f"{t.label}.{clash[0]}: not with thermal_preset (the preset sets the "
+                                        "thermal parameters)")
+            th = PRESETS[preset]
+        else:
+            thermal = {}
+            for f in fields(SmaThermalParams):
+                thermal[f.name] = t.number(f.name, getattr(d, f.name), -50.0 if f.name == "ambient_c" else 1e-9,
+                                           1e6)
+            th = SmaThermalParams(**thermal)
         init = t.number("initial_temperature_c", th.ambient_c, -50.0, 600.0)
         return cls(thermal=th,
                    supply_voltage_v=t.number("supply_voltage_v", 12.0, 0.1, 100.0),
@@ -46,6 +66,7 @@ class SmaDriverFirmware(Firmware):
     def _init_physics(self) -> None:
         m = self.model
         self.temperature_c = m.initial_temperature_c if m.initial_temperature_c is not None else m.thermal.ambient_c
+        self.body_temperature_c = self.temperature_c     # two-node model only (wire + body)
         self.current_a = 0.0
 
     def _reset_physics_outputs(self) -> None:
@@ -80,7 +101,11 @@ class SmaDriverFirmware(Firmware):
         else:
             self.current_a = target + (self.current_a - target) * math.exp(-dt / m.current_time_constant_s)
         self.duty = min(1.0, self.current_a * R / m.supply_voltage_v)
-        self.temperature_c = step_temperature_c(m.thermal, self.temperature_c, self.current_a, dt)
+        if isinstance(m.thermal, TwoNodeSmaThermal):
+            self.temperature_c, self.body_temperature_c = m.thermal.step_c(
+                (self.temperature_c, self.body_temperature_c), self.current_a, dt)
+        else:
+            self.temperature_c = step_temperature_c(m.thermal, self.temperature_c, self.current_a, dt)
         if self.temperature_c > self.config["overtemp_limit"]:
             self.raise_fault(t, "OVER_TEMPERATURE", detail=self.pid("overtemp_limit"), value=self.temperature_c)
             self.current_a = 0.0
@@ -93,4 +118,5 @@ class SmaDriverFirmware(Firmware):
                     limited=int(self.limited))
 
     def describe(self) -> dict:
-        return {**super().describe(), "current_a": self.current_a, "temperature_c": self.temperature_c}
+        return {**super().describe(), "current_a": self.current_a, "temperature_c": self.temperature_c,
+                "body_temperature_c": self.body_temperature_c}

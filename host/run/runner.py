@@ -27,6 +27,7 @@ from host.control.sma_schedule import SmaScheduleConfig
 from host.control.uncertainty import SE_METHOD_STIFFNESS, SE_METHOD_TIP, stiffness_with_se
 from host.run.sma_monitor import SmaMonitor, sma_metrics
 from host.run.stiffness_metrics import stiffness_tables
+from host.run.sma_thermal_model import sma_host_thermal
 from host.run.traces import TensionTrace, length_metrics, tension_metrics
 from host.sequence.schema import Ref
 from host.sequence.validate import find_device, paired_loadcell, paired_motor
@@ -566,7 +567,8 @@ class Runner:
                                            hold_temperature_c=f["hold_temperature_c"],
                                            max_temperature_c=f["max_temperature_c"],
                                            unlock_temperature_c=f["unlock_temperature_c"],
-                                           driver_max_current_a=max(current, 2.0))
+                                           driver_max_current_a=max(current, 2.0),
+                                           thermal=sma_host_thermal(self.bench, f["roles"]))
             except ValueError as exc:
                 raise RunAborted(f"{step.describe()} at {step.where}: {exc}") from None
             if f["schedule"] == "safe_constant":

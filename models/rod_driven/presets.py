@@ -50,9 +50,20 @@ def yang_sma_uncalibrated() -> RodDrivenRobot:
 
 
 def yang_sma() -> RodDrivenRobot:
-    """Paper 000 prototype (Table 2) with the unknowns calibrated on the 3 N series."""
+    """Paper 000 prototype (Table 2) with the unknowns calibrated on the 3 N series, and the two-node SMA
+    thermal model ``models.sma_thermal.YANG_SMA_THERMAL`` (the object the simulator's drivers use): its
+    steady conductance is the calibrated h A, so the statics are those of the calibration."""
+    import dataclasses
+
+    from models.sma_thermal import YANG_SMA_THERMAL
+
     from .params import with_params   # not .calibration: that imports scipy.optimize (0.7 s)
-    return with_params(yang_sma_uncalibrated(), CALIBRATED_3N)
+    calibrated = with_params(yang_sma_uncalibrated(), CALIBRATED_3N)
+    g_cal = calibrated.sma_thermal.conductance_w_k
+    if abs(YANG_SMA_THERMAL.conductance_w_k - g_cal) > 1e-6 * g_cal:
+        raise AssertionError(f"YANG_SMA_THERMAL's steady conductance {YANG_SMA_THERMAL.conductance_w_k:.6g} W/K "
+                             f"differs from the calibrated h A {g_cal:.6g} W/K")
+    return dataclasses.replace(calibrated, sma_thermal=YANG_SMA_THERMAL)
 
 
 def yang_sma_table2() -> RodDrivenRobot:

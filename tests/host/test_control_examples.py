@@ -71,7 +71,9 @@ def test_sma_boost_hold_locks_faster_than_the_safe_constant_current_without_over
     assert m["time_to_lock_s"] is not None and m["baseline_time_to_lock_s"] is not None
     assert m["time_to_lock_s"] <= m["baseline_time_to_lock_s"]
     # the thermal model's prediction at switch-off against the measured cool-down below 70 degC
-    assert m["time_until_unlocked_s"] == pytest.approx(m["predicted_time_until_unlocked_s"], rel=0.05)
+    # (the two-node spring cools from the 85 degC hold below 70 degC in ~0.2 s: the measurement resolves it
+    # to the 20 ms STATUS period plus a 10 ms control cycle, hence the absolute part of the tolerance)
+    assert m["time_until_unlocked_s"] == pytest.approx(m["predicted_time_until_unlocked_s"], rel=0.05, abs=0.04)
     events = _events(out)
     assert any(e["type"] == "sma_locked" and e["device"] == "sma:2" for e in events)
     assert any(e["type"] == "sma_unlocked" and e["device"] == "sma:2" for e in events)
