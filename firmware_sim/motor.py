@@ -352,9 +352,23 @@ class StepperFirmware(_MotorBase):
         return super().check_command(s)
 
     def physics_wake(self, t: float) -> float:
-        """``inf`` once disabled and at rest (physics would only write the same zeros again)."""
-        idle = self.mode == DISABLE and not self.at_limit and self.v == 0.0 and self.frac == 0.0
-        return math.inf if idle else t
+        """``inf`` while physics is a fixed point: disabled and at rest, or holding on the step of its
+        position target (no step to issue, so the load, which only decides lost steps, changes nothing)."""
+        if self.at_limit or self.v != 0.0 or self.frac != 0.0:
+            return t
+        if self.mode == DISABLE:
+            return math.inf
+        if self.mode != POSITION:
+            return t
+        m = self.model
+        pos = self.steps * m.step_m
+        if round(self.target / m.step_m) != self.steps or self.following_error != self.target - pos:
+            return t
+        rate_cap = min(m.max_step_rate_hz, self.config["max_velocity"] / m.step_m)
+        if self.saturate(rate_cap, m.max_step_rate_hz)[1] != self.saturated:
+            return t
+        lo, hi = self.config["position_min"], self.config["position_max"]
+        return math.inf if lo - LIMIT_MARGIN_M <= pos <= hi + LIMIT_MARGIN_M else t
 
     def measured_position(self) -> float:
         return self.steps * self.model.step_m
