@@ -55,7 +55,7 @@ def main() -> int:
         out = subprocess.run(["simavr", "-m", "atmega328p", "-f", "16000000", str(elf)], capture_output=True,
                              text=True, timeout=600, check=False)
         out = out.stdout + out.stderr
-    m = dict(re.findall(r"(\w+) (\d+)", re.sub(r"\x1b\[[0-9;]*m", "", out)))
+    m = dict(re.findall(r"([a-z_0-9]+) (\d+)", re.sub(r"\x1b\[[0-9;]*m", "", out)))
     if "median" not in m:
         print(f"simavr gave no result:\n{out}", file=sys.stderr)
         return 1
@@ -67,6 +67,9 @@ def main() -> int:
     print(f"  worst millisecond {v['ms_max']} cycles; busy {v['load_permille'] / 10:.1f} % of the run "
           f"(+ UART interrupt and STEP pulses)")
     print(f"  {v['steps']} steps issued, {v['frames']} frames sent")
+    print(f"  single calls: stepper STATUS+STATUS2 {v['ax_status']}, stepper physics {v['ax_physics']}, load-cell "
+          f"STATUS {v['lc_status']}, load-cell physics {v['lc_physics']}, slcan line out {v['slcan_send']}, "
+          f"cantools pack {v['pack']}, float32 x fixed {v['f32_mul']}, fixed -> float32 {v['fx_to_f32']} cycles")
     return 0
 
 

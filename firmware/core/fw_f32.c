@@ -106,11 +106,12 @@ static uint32_t make_f32(int neg, uint64_t num, uint64_t den, int exp2)
     if (num == 0u) {
         return neg ? 0x80000000ul : 0u;
     }
-    while (num / den >= ((uint64_t)1 << 24)) {
+    /* normalise num / den into [2^23, 2^24) by comparisons (den << 24 <= 2^56: no overflow), then divide once */
+    while (num >= (den << 24)) {
         den <<= 1;
         exp2++;
     }
-    while (num / den < ((uint64_t)1 << 23)) {
+    while (num < (den << 23)) {
         num <<= 1;
         exp2--;
     }

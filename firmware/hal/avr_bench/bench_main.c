@@ -6,9 +6,13 @@
    out on the UART: "ticks N median M p99 P max X line_mean L hb_line H ms_max W load_permille B steps S frames F". */
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/pgmspace.h>
 #include <avr/sleep.h>
 
+#include "bench_wire.h"
 #include "fw_board_table.h"
+#include "fw_class.h"
+#include "fw_f32.h"
 #include "fw_device.h"
 #include "fw_hal.h"
 #include "fw_slcan.h"
@@ -16,8 +20,8 @@
 #ifndef BENCH_TICKS
 #define BENCH_TICKS 3000u
 #endif
-#define BUCKET 256u
-#define BUCKETS 64u
+#define BUCKET 512u
+#define BUCKETS 32u
 
 static uint32_t now_us;
 static fw_slcan_t line;
@@ -72,12 +76,13 @@ static void put(char c)
     UDR0 = (uint8_t)c;
 }
 
+/* label from flash (PSTR): the strings would take RAM otherwise */
 static void put_num(const char *label, uint32_t v)
 {
-    char buf[11];
+    char buf[11], c;
     uint8_t n = 0;
-    while (*label) {
-        put(*label++);
+    while ((c = (char)pgm_read_byte(label++)) != 0) {
+        put(c);
     }
     do {
         buf[n++] = (char)('0' + v % 10u);
@@ -169,19 +174,36 @@ int main(void)
             }
         }
     }
-    put_num("ticks ", BENCH_TICKS - 101u);
-    put_num("median ", percentile(BENCH_TICKS - 101u, 500u));
-    put_num("p99 ", percentile(BENCH_TICKS - 101u, 990u));
-    put_num("max ", max_tick);
-    put_num("line_mean ", line_cycles / lines_in);
-    put_num("hb_line ", hb_line);
-    put_num("ms_max ", max_ms);
+    put_num(PSTR("ticks "), BENCH_TICKS - 101u);
+    put_num(PSTR("median "), percentile(BENCH_TICKS - 101u, 500u));
+    put_num(PSTR("p99 "), percentile(BENCH_TICKS - 101u, 990u));
+    put_num(PSTR("max "), max_tick);
+    put_num(PSTR("line_mean "), line_cycles / lines_in);
+    put_num(PSTR("hb_line "), hb_line);
+    put_num(PSTR("ms_max "), max_ms);
     /* busy share of the run in per mille: cycles / (ticks * F_CPU / 1000) */
-    put_num("load_permille ", (uint32_t)((((uint64_t)busy_hi << 16) + busy_lo) * 1000u
+    put_num(PSTR("load_permille "), (uint32_t)((((uint64_t)busy_hi << 16) + busy_lo) * 1000u
                                          / ((uint64_t)(BENCH_TICKS - 101u) * (F_CPU / 1000u))));
-    put_num("steps ", steps_issued);
-    put_num("frames ", frames_out);
+    put_num(PSTR("steps "), steps_issued);
+    put_num(PSTR("frames "), frames_out);
     put('\n');
+    {   /* where the time goes: single calls on the first stepper and the first load cell */
+        fw_device_t *ax = &fw_board.dev[0], *lc = &fw_board.dev[4];
+        fw_frame_t f = {0x110u, 8u, 0u, {1, 2, 3, 4, 5, 6, 7, 8}};
+        struct bench_wire_motor0_status_t st = {123456, 100, 800};
+        uint8_t buf[8];
+        uint32_t t0;
+        t0 = cycles(); ax->ops->send_status(ax, now_us); put_num(PSTR("ax_status "), cycles() - t0);
+        t0 = cycles(); ax->ops->physics(ax, now_us, 1000u); put_num(PSTR("ax_physics "), cycles() - t0);
+        t0 = cycles(); lc->ops->send_status(lc, now_us); put_num(PSTR("lc_status "), cycles() - t0);
+        t0 = cycles(); lc->ops->physics(lc, now_us, 1000u); put_num(PSTR("lc_physics "), cycles() - t0);
+        t0 = cycles(); fw_slcan_send(&line, &f); put_num(PSTR("slcan_send "), cycles() - t0);
+        t0 = cycles(); bench_wire_motor0_status_pack(buf, &st, sizeof buf); put_num(PSTR("pack "), cycles() - t0);
+        t0 = cycles(); (void)fw_f32_mul(0x359cfb26ul, 123456, 62500, 1); put_num(PSTR("f32_mul "), cycles() - t0);
+        t0 = cycles(); (void)fw_fx_to_f32(123456, 1000000); put_num(PSTR("fx_to_f32 "), cycles() - t0);
+        t0 = cycles(); fw_board_tick(now_us + 1000u); put_num(PSTR("tick_quiet "), cycles() - t0);
+        put('\n');
+    }
     while (!(UCSR0A & _BV(TXC0))) {
     }
     cli();
