@@ -205,7 +205,10 @@ def test_a_lost_config_response_is_retried_while_arming(udp_link, tmp_path):
     run = run_scenario(SEQUENCES / "yang-sma-hold.toml", bench, udp_link, tmp_path, per_device=relaxed(bench),
                        faults={"drop_rate": 0.2}, seed=3, timeout_s=20)
     with run.unless_frames_were_dropped():
-        assert "arm" not in str(run.summary.get("aborted_step", {})), run.describe()
+        # a host that died before writing summary.json (or never armed) must fail here, not pass vacuously
+        assert run.summary and "completed" in run.summary, "no summary.json from the host\n" + run.describe()
+        assert (run.summary.get("aborted_step") or {}).get("type") != "arm", run.describe()
+        assert any(e.get("type") == "armed" for e in run.events), "the runner never armed\n" + run.describe()
 
 
 def _is_window(inner: list, outer: list) -> bool:

@@ -37,8 +37,31 @@ def ramp(robot, values, gravity=False):
     return np.array(tips)
 
 
+SWEEP_CASES = 200
+SWEEP_SEED = 2026
+SWEEP_MODES = ("none", "loading", "unloading")
+
+
+def convergence_sweep(robot, n: int = SWEEP_CASES, seed: int = SWEEP_SEED) -> dict:
+    """Cold solves of ``n`` random cases (each cable's tension uniform in 0-25 N, payload 0-0.1 kg, gravity
+    on or off, friction mode drawn from SWEEP_MODES; seeded): cases and non-converged cases per mode."""
+    rng = np.random.default_rng(seed)
+    cases = {m: 0 for m in SWEEP_MODES}
+    failed = {m: 0 for m in SWEEP_MODES}
+    for _ in range(n):
+        mode = SWEEP_MODES[int(rng.integers(len(SWEEP_MODES)))]
+        inputs = TwinPivotInputs(tensions_n=tuple(float(v) for v in rng.uniform(0.0, 25.0, 6)),
+                                 payload_kg=float(rng.uniform(0.0, 0.1)), gravity=bool(rng.integers(2)),
+                                 friction=mode)
+        cases[mode] += 1
+        if not solve(robot, inputs).converged:
+            failed[mode] += 1
+    return {"cases": cases, "failed": failed}
+
+
 def main() -> None:
     robot = preset("twin-pivot")
+    sweep = convergence_sweep(robot)
     free = dataclasses.replace(robot, friction_mu0=0.0, friction_mu1_per_rad=0.0)
     # frictionless, gravity-free reduction vs the constant-curvature closed form
     F = 12.0
@@ -120,8 +143,9 @@ def main() -> None:
     w("Limits: 'unloading' applied to high tensions without a loading history can have no equilibrium near the "
       "start (friction amplifies the tension toward the tip, here about 2x over 20 discs, and the bend feeds "
       "back); such solves stop with 'line search failed: no descent' and converged = false. In a random sweep "
-      "of 200 cases (tensions 0-25 N, payload, gravity on/off, three modes) 4 unloading cases did so; all "
-      "'none' and 'loading' cases converged.\n")
+      f"of {SWEEP_CASES} cold solves (seed {SWEEP_SEED}; each tension 0-25 N, payload 0-0.1 kg, gravity on/off, "
+      "mode drawn from none/loading/unloading; `convergence_sweep` in `docs/validation/twin_pivot_report.py`) the non-converged cases were: "
+      + ", ".join(f"{m} {sweep['failed'][m]} of {sweep['cases'][m]}" for m in SWEEP_MODES) + ".\n")
     w("## Self-consistency checks (tests/models/test_twin_pivot_model.py)\n")
     w("| case | check | result |")
     w("|---|---|---|")

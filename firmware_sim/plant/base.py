@@ -13,6 +13,9 @@ import numpy as np
 from firmware_sim.params import Table
 
 
+MODEL_FAILURE_LOG = 50       # failed solves kept with their time and error (all are counted)
+
+
 class Plant:
     robot = ""
 
@@ -28,6 +31,25 @@ class Plant:
         self.settled = True          # False: the last solve left an inner coupling open; re-solve next period
         self._inputs = None
         self._next_solve_t = -np.inf
+        self.t = 0.0                 # simulated time of the current update
+        self.model_failures = 0      # solves of the model plant that failed (fell back or held)
+        self.last_model_error = ""
+        self.model_failure_log: list[dict] = []   # the first MODEL_FAILURE_LOG of them, for the run's events
+
+    def model_failed(self, fallback: str, error: str) -> None:
+        """Record one failed model solve: ``fallback`` is what the plant used instead ("standin": the
+        stand-in plant, whose numbers are the papers' but not the model's; "held": the last equilibrium).
+        A run's host reports these (events ``plant_model_failure``, summary.json ``model_failures``)."""
+        self.model_failures += 1
+        self.last_model_error = error
+        if len(self.model_failure_log) < MODEL_FAILURE_LOG:
+            self.model_failure_log.append({"t_s": self.t, "fallback": fallback, "error": error[:300]})
+
+    def failure_report(self) -> dict:
+        """What a run's summary.json carries: count, stand-in fallbacks, last error, the first events."""
+        return {"count": self.model_failures,
+                "standin_fallbacks": sum(1 for e in self.model_failure_log if e["fallback"] == "standin"),
+                "last_error": self.last_model_error, "first": list(self.model_failure_log)}
 
     def device(self, role: str, device_class: str):
         fw = self.by_role.get(role)
@@ -54,6 +76,7 @@ class Plant:
         hand the sensors the new state (sensor devices add their own noise and sampling)."""
         if t < self._next_solve_t:
             return
+        self.t = t
         self._next_solve_t = t + self.solve_period_s
         inputs = np.concatenate([np.atleast_1d(np.asarray(self.read_inputs(), float)), self.external_load_n])
         if (self._inputs is None or self.solution is None or not self.settled

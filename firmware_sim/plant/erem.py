@@ -56,8 +56,6 @@ class EremPlant(Plant):
         # rows: l_i = l - a (C_i . u)  ->  [1, -a cos, -a sin] @ (l, ux, uy)
         self.G = np.column_stack([np.ones(3), -self.pitch_radius * self.C])
         self._model = None
-        self.model_failures = 0
-        self.last_model_error = ""
 
     def free_length(self, p: float) -> float:
         return self.l0 * (1.0 + self.eps_max * max(0.0, p) / self.p_max)
@@ -97,18 +95,20 @@ class EremPlant(Plant):
         args = EremInputs(tuple(float(min(max(v, 0.0), pmax)) for v in p), tuple(bool(v) for v in locked),
                           tuple(lock_len), tuple(float(f) for f in tip_force))
         warm = guess.state if guess is not None and guess.converged and guess.state is not None else None
+        error = ""
         try:
             sol = solve(self._model, args, guess=warm)
         except (ValueError, ArithmeticError) as exc:
-            sol, self.last_model_error = None, str(exc)
+            sol, error = None, f"{type(exc).__name__}: {exc}"
         if sol is None or not sol.converged:
-            self.model_failures += 1
-            if sol is not None:
-                self.last_model_error = sol.message
+            error = sol.message if sol is not None else error
             if guess is not None:
+                self.model_failed("held", error)
                 return guess
             if sol is None:
+                self.model_failed("standin", error)
                 return self._standin(inputs, tip_force)
+            self.model_failed("unconverged", error)
         self.lengths = np.asarray(sol.internal["erem_lengths_m"], float).copy()
         sec = self._model.section
         force = np.array([sec.axial_force_n(float(min(max(p[i], 0.0), pmax)), float(self.lengths[i]))

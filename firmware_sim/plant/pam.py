@@ -53,8 +53,6 @@ class PamPlant(Plant):
         self.tracker = self.optional("tracker", "tracker")
         self.G = np.vstack([[1.0, 0.0, 0.0], np.column_stack([np.ones(3), -self.radius * self.C])])
         self._model = None
-        self.model_failures = 0
-        self.last_model_error = ""
         if self.solver == "model":
             from models.pam.presets import PRESETS
             if self.model_preset not in PRESETS:
@@ -77,17 +75,20 @@ class PamPlant(Plant):
 
         args = PamInputs(tuple(float(max(0.0, p)) for p in inputs), tuple(float(f) for f in tip_force))
         warm = guess if guess is not None and guess.converged and guess.state is not None else None
+        error = ""
         try:
             sol = solve(self._model, args, guess=warm)
         except (ValueError, ArithmeticError) as exc:
-            sol, self.last_model_error = None, str(exc)
+            sol, error = None, f"{type(exc).__name__}: {exc}"
         if sol is None or not sol.converged:
-            self.model_failures += 1
-            self.last_model_error = sol.message if sol is not None else self.last_model_error
+            error = sol.message if sol is not None else error
             if guess is not None:
+                self.model_failed("held", error)
                 return guess
             if sol is None:
+                self.model_failed("standin", error)
                 return self._standin(inputs, tip_force)
+            self.model_failed("unconverged", error)
         internal = dict(sol.internal)
         internal["muscle_length_m"] = np.asarray(sol.internal["muscle_lengths_m"], float)
         internal["muscle_force_n"] = np.asarray(sol.internal["muscle_forces_n"], float)

@@ -67,8 +67,6 @@ class RodDrivenPlant(Plant):
         self.EI = [E * (self.backbone_i_m4 + 6 * self.rod_i_m4), E * (self.backbone_i_m4 + 3 * self.rod_i_m4)]
         self._model = None
         self._lock_ref = None
-        self.model_failures = 0
-        self.last_model_error = ""
         if self.solver == "model":
             try:
                 self._robot()
@@ -159,14 +157,13 @@ class RodDrivenPlant(Plant):
             if not sol.converged and warm is not None:
                 sol = solve(robot, args)
         except InputError as exc:
-            self.model_failures += 1
-            self.last_model_error = str(exc)
+            self.model_failed("standin", f"InputError: {exc}")
             return self._standin(inputs, tip_force, lock)
         if not sol.converged:
-            self.model_failures += 1
-            self.last_model_error = sol.message
             if guess is not None:
+                self.model_failed("held", sol.message)
                 return guess                       # hold the last equilibrium rather than a wrong one
+            self.model_failed("unconverged", sol.message)
         tau = np.asarray(sol.internal["rod_forces_n"], float).reshape(2, 3).copy()
         for u in range(2):
             tau[u, 2] -= self.series_stiffness * mismatch[u]      # pushed past Eq. (6): compression

@@ -61,8 +61,6 @@ class TendonPlant(Plant):
         self.cells = [self.optional(f"{self.cell_role}:{i}", "loadcell") for i in range(1, self.count + 1)]
         self.tracker = self.optional("tracker", "tracker")
         self._warm = None
-        self.model_failures = 0
-        self.last_model_error = ""
         self._tensions = np.zeros(self.count)
         self._delta = None                       # tendon displacements of the last model solve, m
         if self.solver == "model":
@@ -157,9 +155,9 @@ class TendonPlant(Plant):
             M = np.eye(self.count) + k * active[:, None] * self._J
             T = np.maximum(0.0, T - np.linalg.solve(M, r))
         if sol is None or not sol.converged:
-            self.model_failures += 1
             self.settled = True                  # hold the last equilibrium until the inputs move
-            self.last_model_error = sol.message if sol is not None else "no solve"
+            self.model_failed("held" if guess is not None else "standin",
+                              sol.message if sol is not None else "no solve")
             return guess if guess is not None else self._standin_solution(inputs, tip_force)
         self._tensions = T                       # the best estimate: next update's start
         internal = dict(sol.internal)

@@ -133,6 +133,8 @@ def run(args: argparse.Namespace) -> int:
     progress = _Progress(enabled=not args.quiet and sys.stdout.isatty())
     runner = Runner(bench, sequence, node, rundir, operator, progress=progress.update, mode=mode,
                     device_wait_s=args.wait_devices)
+    if sim is not None and hasattr(sim.plant, "failure_report"):
+        runner.plant_report = sim.plant.failure_report      # summary.json model_failures, events
     view = None
     if args.view:
         from host.view.attach import ViewStartError, start_run_view

@@ -319,6 +319,11 @@ class Runner:
     def finish(self, aborted: bool, reason: str, step) -> dict:
         t_end = self.rel()
         self.rundir.signals.close()
+        # an embedded simulator's model plant that failed to solve (set by cmd_run: Plant.failure_report)
+        plant = self.plant_report() if getattr(self, "plant_report", None) is not None else None
+        for e in (plant or {}).get("first", []):
+            self.rundir.events.write({"t": round(self.rel(e["t_s"]), 6), "type": "plant_model_failure",
+                                      "fallback": e["fallback"], "error": e["error"]})
         self.rundir.events.write({"t": round(t_end, 6), "type": "run_end", "aborted": aborted, "reason": reason})
         self.rundir.events.close()
         self.rundir.frames.close()
@@ -334,6 +339,10 @@ class Runner:
             "steps": self.step_records,
             "metrics": self.metrics(),
         }
+        if plant is not None:   # a run whose plant fell back or held is marked: its numbers are not the model's
+            summary["model_failures"] = plant["count"]
+            summary["plant_model_failures"] = {k: v for k, v in plant.items() if k != "first"}
+            summary["plant_fell_back"] = plant["count"] > 0
         if aborted:
             summary["aborted_step"] = ({"label": step.label, "type": step.type, "name": step.name,
                                         "where": step.where} if step is not None else

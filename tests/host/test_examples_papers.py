@@ -54,7 +54,10 @@ def test_pam_pressure_combinations_and_fixed_shape(tmp_path):
     before, after = tips["tip pci=70000"], tips["tip-after-co-contraction"]
     assert math.dist(before, after) < 0.005      # co-contraction keeps the shape (within 5 mm)
     k = s["metrics"]["stiffness_n_per_m_by_step"]
+    se = s["metrics"]["stiffness_se_n_per_m_by_step"]
     assert set(k) == {"soft", "stiff"} and all(v > 0 for v in k.values())
+    # co-contraction must stiffen the arm, by more than the two measurements' combined noise (3 se)
+    assert k["stiff"] - k["soft"] > 3.0 * math.hypot(se["stiff"], se["soft"]), (k, se)
 
 
 def test_every_example_validates_against_its_bench():
