@@ -34,7 +34,25 @@ def test_summary_holds_stiffness_per_current_level(run_dir):
     table = s["metrics"]["stiffness_n_per_m_by_current"]
     assert list(table) == ["0", "0.5", "1", "2"]
     assert all(math.isfinite(k) and k > 0 for k in table.values())
-    assert table["2"] > table["0"]                       # paper 000 §5.5: 2 A stiffens the robot
+    se = s["metrics"]["stiffness_se_n_per_m_by_current"]
+    assert set(se) == set(table) and all(0 < v < 0.05 * table[k] for k, v in se.items())
+    # every current level stiffens the robot further, by more than 3 combined standard errors
+    levels = list(table)
+    for lo, hi in zip(levels, levels[1:]):
+        assert table[hi] - table[lo] > 3 * math.hypot(se[hi], se[lo]), (lo, hi, table, se)
+    # and each level agrees with the statics model it runs (models.rod_driven at the steady SMA temperature,
+    # same Conf 1.1 and 1 N load): within 8 % (the simulated springs are still warming at 0.5 and 1 A)
+    from models.rod_driven import RodDrivenInputs, solve
+    from models.rod_driven.presets import yang_sma
+
+    robot, d = yang_sma(), (0.004, -0.002, -0.002, 0.002, -0.004, 0.002)
+    for key, k_sim in table.items():
+        free, loaded = (solve(robot, RodDrivenInputs(displacements_m=d, tip_force_n=(f, 0.0, 0.0),
+                                                     sma_current_a=float(key))).tip_position[0] for f in (0.0, -1.0))
+        assert k_sim == pytest.approx(1.0 / abs(loaded - free), rel=0.08), key
+    ratio, ratio_se = s["metrics"]["stiffness_ratio_by_current"], s["metrics"]["stiffness_ratio_se_by_current"]
+    assert ratio["2"] == pytest.approx(table["2"] / table["0"]) and 0 < ratio_se["2"] < 0.1 * ratio["2"]
+    assert s["model_failures"] == 0 and s["plant_fell_back"] is False
     recs = s["metrics"]["stiffness"]
     assert [r["bindings"]["current"] for r in recs] == [0.0, 0.5, 1.0, 2.0]
     for r in recs:   # stiffness = |F| / deflection along F, from the tracker samples the run recorded
@@ -62,7 +80,7 @@ def test_run_directory_files_and_report(run_dir, capsys):
         (run_dir / "plots" / name).unlink()
     assert main(["report", str(run_dir)]) == 0
     page = capsys.readouterr().out
-    assert "| $current | stiffness (N/m) |" in page and "status: completed" in page
+    assert "| $current | stiffness (N/m) | standard error (N/m) |" in page and "status: completed" in page
     for name in ("tip_trajectory.png", "sma_temperatures.png", "stiffness.png"):
         assert (run_dir / "plots" / name).stat().st_size > 1000
     header = (run_dir / "signals.csv").read_text().splitlines()[0].split(",")
