@@ -1,6 +1,6 @@
-"""One embedded run (the bench's simulator in-process on a simulated clock, as ``vsbench run`` without
-``--interface``) of a loaded bench and sequence into a run directory, callable from any thread (no signal
-handlers, no progress bar): what a campaign worker executes."""
+"""One embedded run (the bench's simulator in-process on a simulated clock, opened as ``vsbench run`` without
+``--interface`` opens it) of a loaded bench and sequence into a run directory, callable from any thread (no
+signal handlers, no progress bar): what a campaign worker executes."""
 from __future__ import annotations
 
 import itertools
@@ -19,20 +19,16 @@ class EmbeddedResult:
 
 
 def run_embedded(sequence, bench, out: str | Path, *, seed: int = 0, plots: bool = True) -> EmbeddedResult:
-    """Run ``sequence`` on ``bench``'s simulator into ``out`` (a new directory; refused if it holds a run)."""
-    from firmware_sim.simulator import Simulator
+    """Run ``sequence`` on ``bench``'s simulator into ``out`` (a new directory; refused if it holds a run): the
+    simulator and its link as ``vsbench run`` opens them (``host.cli.cmd_run.open_embedded``)."""
+    from host.cli.cmd_run import open_embedded
     from host.node import HostNode
     from host.run import Runner, SimOperator
     from host.rundir import RunDir
-    from protocol.clock import SimClock
-    from protocol.transport import BusConfig, open_bus
 
-    cfg = BusConfig("virtual", f"vsbench-campaign-{os.getpid()}-{next(_channels)}")
-    clock = SimClock()
-    sim_bus = open_bus(cfg)
-    host_bus = open_bus(cfg)
+    sim, sim_bus, host_bus, clock = open_embedded(bench, f"vsbench-campaign-{os.getpid()}-{next(_channels)}",
+                                                  seed=seed)
     try:
-        sim = Simulator(bench, sim_bus, clock, seed=seed)
         rundir = RunDir(out)
         node = HostNode(bench, host_bus, clock, rundir.frames, tick=sim.step_until)
     except BaseException:
@@ -40,9 +36,12 @@ def run_embedded(sequence, bench, out: str | Path, *, seed: int = 0, plots: bool
         host_bus.shutdown()
         raise
     try:
-        result = Runner(bench, sequence, node, rundir, SimOperator(sim), mode="embedded").run()
+        runner = Runner(bench, sequence, node, rundir, SimOperator(sim), mode="embedded")
+        if hasattr(sim.plant, "failure_report"):
+            runner.plant_report = sim.plant.failure_report      # summary.json model_failures, as vsbench run
+        result = runner.run()
     finally:
-        node.close()          # shuts the host's bus
+        node.close()          # shuts the host's end
         sim_bus.shutdown()
     if plots:
         from host.rundir.plots import make_plots

@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     import os
     import signal
 
-    from protocol.clock import RealClock, SimClock
+    from protocol.clock import RealClock
     from protocol.tomlfile import FileError
     from protocol.transport import DEFAULT_UDP_PORT, BusConfig, TransportError, open_bus
 
@@ -102,17 +102,11 @@ def run(args: argparse.Namespace) -> int:
     sim = None
     if embedded:
         try:
-            from firmware_sim.simulator import Simulator   # the composition root may start the simulator
+            import firmware_sim.simulator  # noqa: F401 - the composition root may start the simulator
         except ImportError as exc:
             return _error(f"the embedded simulator is not available ({exc}); use --interface")
-        clock = RealClock() if args.realtime else SimClock()
-        if os.environ.get("VSBENCH_SIM_STEPPING") == "substep":
-            sim_bus, host_bus = open_bus(cfg), open_bus(cfg)    # the baseline of before: python-can virtual
-        else:
-            from firmware_sim.link import link_pair              # the same pair without a deepcopy per frame
-            sim_bus, host_bus = link_pair(cfg.channel)
         try:
-            sim = Simulator(bench, sim_bus, clock, seed=args.seed)
+            sim, sim_bus, host_bus, clock = open_embedded(bench, cfg.channel, seed=args.seed, realtime=args.realtime)
         except FileError as exc:
             return _error(str(exc))
         tick = sim.step_until
@@ -183,6 +177,32 @@ def run(args: argparse.Namespace) -> int:
         print(f"vsbench run: aborted at step {where.get('label')} ({where.get('type')} {where.get('name')!r}): "
               f"{result.reason}", file=sys.stderr)
     return result.exit_code
+
+
+def open_embedded(bench, channel: str, *, seed: int = 0, realtime: bool = False):
+    """The embedded simulator of ``bench`` on its own in-process link: ``(sim, sim_bus, host_bus, clock)``, the
+    host's end to hand to ``HostNode`` (with ``tick=sim.step_until``).  ``FileError``: the bench's simulator tables
+    refused (both ends closed).  Also what a campaign worker runs (``host.campaign.embedded``)."""
+    import os
+
+    from firmware_sim.simulator import Simulator
+    from protocol.clock import RealClock, SimClock
+
+    clock = RealClock() if realtime else SimClock()
+    if os.environ.get("VSBENCH_SIM_STEPPING") == "substep":
+        from protocol.transport import BusConfig, open_bus
+        cfg = BusConfig("virtual", channel)
+        sim_bus, host_bus = open_bus(cfg), open_bus(cfg)    # the baseline of before: python-can virtual
+    else:
+        from firmware_sim.link import link_pair              # the same pair without a deepcopy per frame
+        sim_bus, host_bus = link_pair(channel)
+    try:
+        sim = Simulator(bench, sim_bus, clock, seed=seed)
+    except BaseException:
+        sim_bus.shutdown()
+        host_bus.shutdown()
+        raise
+    return sim, sim_bus, host_bus, clock
 
 
 class _Progress:
