@@ -477,7 +477,8 @@ class Runner:
         responses = {r: v for r, v in responses.items() if v is not None}
         if responses:
             self.tension_responses.append({"label": step.label, "name": step.name, "bindings": dict(bindings),
-                                           "report": f["report_step_response"], "responses": responses})
+                                           "report": f["report_step_response"], "responses": responses,
+                                           "pid": f["pid"], "output": f["output"]})
         result = {"tensions_n": {r: lp.force_n() for r, lp in loops.items()},
                   "raw_tensions_n": {r: lp.loadcell.force_n for r, lp in loops.items()}}
         if responses:

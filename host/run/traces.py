@@ -86,7 +86,19 @@ def tension_metrics(records: list[dict]) -> dict:
                                       "steady_state_error_n", "loadcell_noise_std_n", "start_n", "target_n")})
         out["step_response_role"] = role
         out["gain_switch_log"] = r["gain_switch_log"]
+    for rec in reported:    # paper 002's comparison: each law's first reported step, by the law's name
+        prefix = LAW_METRIC_PREFIX.get(rec.get("pid"))
+        if prefix is None or f"{prefix}_rise_time_s" in out:
+            continue
+        r = next(iter(rec["responses"].values()))
+        for k in ("rise_time_s", "overshoot_pct", "settling_time_s"):
+            out[f"{prefix}_{k}"] = r[k]
+        out[f"{prefix}_output"] = rec.get("output")
     return out
+
+
+LAW_METRIC_PREFIX = {"single_002": "zn", "paper_002": "two_stage"}
+"""Metric prefixes of the tension laws: paper 002's Ziegler-Nichols one-stage gains and its switching PID."""
 
 
 def length_metrics(results: list[dict]) -> dict:
