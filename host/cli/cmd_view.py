@@ -41,6 +41,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.run and not (args.bench and args.interface and args.channel):
         return _error("give --run DIR, or --bench FILE --interface I --channel C")
     closers = []
+    from host.cli.view_plant import install as install_plant_builder
+
+    install_plant_builder()   # the model's backbone from measured signals, on the simulator's plant
     if args.run:
         from host.view.replay import ReplayError, RunReplay
 

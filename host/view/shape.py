@@ -14,6 +14,18 @@ Two sources, both the robot's model in ``models/`` as the simulator's plant uses
 from __future__ import annotations
 
 import math
+from typing import Callable
+
+# bench -> (firmware objects by device name, plant): how the bench's plant is built.  The host does not
+# import the simulator; the composition root that starts the view (host.cli.view_plant) provides this.
+PlantBuilder = Callable[[object], tuple[dict, object]]
+_plant_builder: PlantBuilder | None = None
+
+
+def use_plant_builder(builder: PlantBuilder | None) -> None:
+    """Set how :class:`ModelShape` builds a bench's plant (None: model shapes unavailable)."""
+    global _plant_builder
+    _plant_builder = builder
 
 
 def plant_shape(sim) -> list[list[float]] | None:
@@ -52,15 +64,11 @@ class ModelShape:
         self.reason = ""
         self._guess = None
         self.failures = 0
+        if _plant_builder is None:
+            self.reason = "no model shape: no plant builder was given (host.view.shape.use_plant_builder)"
+            return
         try:
-            from firmware_sim.plant import make_plant
-            from firmware_sim.registry import make_firmware
-            from protocol.codec import get_codec
-            from protocol.spec import load_spec
-
-            spec, codec = load_spec(), get_codec()
-            self.devices = {e.name: make_firmware(bench, e, spec, codec, 0) for e in bench.devices}
-            self.plant = make_plant(bench, self.devices)
+            self.devices, self.plant = _plant_builder(bench)
         except Exception as exc:  # a bench without a plant model still gets its table, plots and markers
             self.reason = f"no model shape for robot {bench.robot!r}: {exc}"
             return
