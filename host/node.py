@@ -25,30 +25,15 @@ heartbeat state changes are reported as events.  Times are the injected clock's 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Callable
 
+from host.events import NodeEvent
 from protocol.codec import Codec, Frame, get_codec
 from protocol.errors import ProtocolError
 from protocol.spec import DeviceSpec, load_spec
 from protocol.transport import take_bad_lines
 
 HOST_STATES = {"IDLE": 0, "ARMED": 1, "RUNNING": 2, "STOPPING": 3}
-
-
-@dataclass
-class NodeEvent:
-    """Something the runner must know: ``kind`` is one of heartbeat_lost, heartbeat_back, emcy,
-    state_change, reboot, bus_silence, nmt (ours), foreign_nmt (another host's), send_error; ``device``
-    the bench device name (or None)."""
-
-    t: float
-    kind: str
-    device: str | None
-    detail: dict = field(default_factory=dict)
-
-    def as_dict(self) -> dict:
-        return {"t": round(self.t, 6), "type": self.kind, "device": self.device, **self.detail}
 
 
 class HostNode:

@@ -276,6 +276,6 @@ def _host_state_name(node) -> str:
 
 
 def _event(t: float, kind: str, device: str | None, detail: dict):
-    from host.node import NodeEvent
+    from host.events import NodeEvent
 
     return NodeEvent(t, kind, device, detail)

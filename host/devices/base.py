@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from host.node import NodeEvent
+from host.events import NodeEvent
 
 
 class CommandError(ValueError):

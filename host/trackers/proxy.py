@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from host.devices.sensors import TrackerProxy
-from host.node import NodeEvent
+from host.events import NodeEvent
 
 TIP, BASE = 0, 1
 LOG_COLUMNS = ["t_clock_s", "t_run_s", "t_blf_s", "arrival_clock_s", "latency_s", "frame", "tracker_time_s", "body",
