@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 from scipy.integrate import solve_bvp
 
-from .kernels import runtime_flags, rhs
+from .kernels import rhs, runtime_flags
 from .solver import RodProblem, RodSolverOptions
 
 

@@ -28,7 +28,8 @@ _MAX_INNER = 30
 
 
 @njit(cache=True)
-def _strains(s, nb0, nb1, nb2, mb0, mb1, mb2, vu, par, cab, act, geo, pidx, Jm, g, q, tsc, reuse):
+# noqa reason (C901): numba kernel: flat per-node arithmetic, kept in one function for speed
+def _strains(s, nb0, nb1, nb2, mb0, mb1, mb2, vu, par, cab, act, geo, pidx, Jm, g, q, tsc, reuse):  # noqa: C901
     """Solve the local constitutive balance for vu = (v, u) in place (warm start: vu on entry).
 
     geo[pidx, i] = (r0, r1, r0', r1') of cable i at this stage point (precomputed offsets).
@@ -323,7 +324,8 @@ def runtime_flags(a):
 
 
 @njit(cache=True)
-def integrate(y, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths, kst, yt, vu, Jm, g, act, qs, tsc):
+# noqa reason (C901): numba kernel: flat per-node arithmetic, kept in one function for speed
+def integrate(y, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths, kst, yt, vu, Jm, g, act, qs, tsc):  # noqa: C901
     """RK4 from s_nodes[0] to s_nodes[-1], y (18,) in place (initial -> final).
 
     jumps[k] (6,): point force and moment at node k (N jumps by -force, M by -moment when crossing
@@ -421,7 +423,8 @@ def _scaled_norm(res, fscale, mscale):
 
 
 @njit(cache=True)
-def shoot(x, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, tol, max_iter, fscale, mscale,
+# noqa reason (C901): numba kernel: flat per-node arithmetic, kept in one function for speed
+def shoot(x, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, tol, max_iter, fscale, mscale,  # noqa: C901
           delta, max_step, jac_given, Y, VU, lengths, y, kst, yt, vu, vu0, Jm, g, act, qs, tsc, res, rtrial, xt,
           J3, dx, info):
     """Newton shooting on M(0) = x (3,), in place; backtracking line search, LM fallback.

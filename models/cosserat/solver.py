@@ -186,7 +186,7 @@ class RodProblem:
     def default_guess(self) -> np.ndarray:
         """M(0) of the undeformed (straight or precurved as straight) rod under the current loads."""
         rod, L = self.rod, self.rod.length
-        R0, p0 = rod.R0, rod.p0
+        R0 = rod.R0
         e = R0[:, 2]
         f = self.par[6:9]
         m = (R0 @ self.tipm if self.follower else self.tipm.copy())

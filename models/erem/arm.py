@@ -85,7 +85,9 @@ def validate_inputs(robot: EremArm, inputs: EremInputs) -> None:
     """Refuse pressures outside [0, P_max] (Table 1: 0.35 MPa)."""
     for i, p in enumerate(inputs.pressures_pa):
         if p < 0 or p > robot.max_pressure_pa:
-            raise InputError(f"pressure of eREM {i + 1} is {p / 1e3:.1f} kPa; allowed 0..{robot.max_pressure_pa / 1e3:.0f} kPa")
+            raise InputError(
+                f"pressure of eREM {i + 1} is {p / 1e3:.1f} kPa; allowed 0..{robot.max_pressure_pa / 1e3:.0f} kPa"
+            )
 
 
 def _pack(robot: EremArm, inputs: EremInputs, lock_strains) -> tuple[np.ndarray, np.ndarray]:
@@ -147,14 +149,16 @@ def solve(robot: EremArm, inputs: EremInputs, guess=None, tol: float = 1e-9, max
     lock_lengths = inputs.lock_lengths_m
     if any(inputs.locked) and lock_lengths is None:
         lock_lengths = lock_lengths_after_inflation(robot, inputs.pressures_pa)
-    lock_strains = [0.0, 0.0, 0.0] if lock_lengths is None else [l / lh - 1.0 for l in lock_lengths]
+    lock_strains = [0.0, 0.0, 0.0] if lock_lengths is None else [x / lh - 1.0 for x in lock_lengths]
     U, sc, ep, it, res = _minimise(robot, inputs, lock_strains, guess, tol, max_iter)
     return _solution(robot, inputs, U, sc, ep, it, res, tol, lock_lengths)
 
 
 def _solution(robot, inputs, U, sc, ep, it, res, tol, lock_lengths) -> Solution:
     n = robot.n_segments
-    R = np.empty((n + 1, 3, 3)); p = np.empty((n + 1, 3)); Q = np.empty((n, 3, 3))
+    R = np.empty((n + 1, 3, 3))
+    p = np.empty((n + 1, 3))
+    Q = np.empty((n, 3, 3))
     J = K.energy(U, sc, ep, R, p, Q)
     h = sc[K.S_H]
     strains = np.empty((n, 4))
@@ -187,9 +191,11 @@ def total_potential_energy(robot: EremArm, inputs: EremInputs, state, lock_lengt
     """J at an arbitrary state (for checks that the solution is a minimum), J."""
     lh = robot.section.rest_length_m
     ll = lock_lengths_m if lock_lengths_m is not None else inputs.lock_lengths_m
-    lock_strains = [0.0] * 3 if ll is None else [l / lh - 1.0 for l in ll]
+    lock_strains = [0.0] * 3 if ll is None else [x / lh - 1.0 for x in ll]
     sc, ep = _pack(robot, inputs, lock_strains)
     n = robot.n_segments
     U = np.asarray(state, float).reshape(n, 3)
-    R = np.empty((n + 1, 3, 3)); p = np.empty((n + 1, 3)); Q = np.empty((n, 3, 3))
+    R = np.empty((n + 1, 3, 3))
+    p = np.empty((n + 1, 3))
+    Q = np.empty((n, 3, 3))
     return float(K.energy(U, sc, ep, R, p, Q))

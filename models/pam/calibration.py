@@ -15,8 +15,15 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
-from models.pam.manipulator import (PamInputs, PamManipulator, _uniform_lengths, bending_angle_rad,
-                                    initial_forces_n, solve, tip_stiffness_n_per_m)
+from models.pam.manipulator import (
+    PamInputs,
+    PamManipulator,
+    _uniform_lengths,
+    bending_angle_rad,
+    initial_forces_n,
+    solve,
+    tip_stiffness_n_per_m,
+)
 from models.pam.presets import with_calibration
 
 KPA = 1e3
@@ -63,6 +70,7 @@ def calibrate_fig16_with_gain(robot: PamManipulator, gain_bracket=(0.0, 4e-5)) -
     """Fit the EI gain (N m^2/Pa) to B's 9 % smaller x displacement, with (EI, tip offset) refitted to the
     unloaded tips at each trial gain (Brent's method on the gain)."""
     from dataclasses import replace
+
     from scipy.optimize import brentq
 
     cache = {}

@@ -81,7 +81,11 @@ def inverse(robot: PamManipulator, target_tip_m, extensor_pressure_pa: float, ti
     e = float(np.linalg.norm(err))
     ok = bool(sol.converged and e <= tol_m)
     at_limit = bool(np.any((x <= lo) | (x >= hi)))
-    msg = "target reached" if ok else f"target not reached: tip error {e * 1e3:.3f} mm" + (" (pressure limit)" if at_limit else "")
+    msg = (
+        "target reached"
+        if ok
+        else f"target not reached: tip error {e * 1e3:.3f} mm" + (" (pressure limit)" if at_limit else "")
+    )
     return PamInverseResult((float(extensor_pressure_pa), *(float(v) for v in x)), sol, e, ok, it, msg)
 
 
@@ -112,9 +116,16 @@ def inverse_for_stiffness(robot: PamManipulator, target_tip_m, stiffness_n_per_m
         return PamInverseResult(bad.pressures_pa, bad.solution, bad.tip_error_m, False, bad.iterations,
                                 f"tip not reachable at the ends of the PE range: {bad.message}")
     if not (k_lo[idx] <= stiffness_n_per_m <= k_hi[idx]):
-        return PamInverseResult(r_hi.pressures_pa, r_hi.solution, r_hi.tip_error_m, False, 0,
-                                f"k_{axis} = {stiffness_n_per_m:.2f} N/m is outside {k_lo[idx]:.2f}..{k_hi[idx]:.2f} N/m "
-                                f"for PE {lo_pe / 1e3:.0f}..{hi_pe / 1e3:.0f} kPa at this tip", tuple(k_hi))
+        return PamInverseResult(
+            r_hi.pressures_pa,
+            r_hi.solution,
+            r_hi.tip_error_m,
+            False,
+            0,
+            f"k_{axis} = {stiffness_n_per_m:.2f} N/m is outside {k_lo[idx]:.2f}..{k_hi[idx]:.2f} N/m "
+            f"for PE {lo_pe / 1e3:.0f}..{hi_pe / 1e3:.0f} kPa at this tip",
+            tuple(k_hi),
+        )
     best = (r_lo, k_lo)
     for it in range(max_iter):
         mid = 0.5 * (lo_pe + hi_pe)

@@ -110,12 +110,12 @@ def _cables(robot: PamManipulator, forces) -> list[Cable]:
 
 def muscle_forces_n(robot: PamManipulator, pressures_pa, lengths_m) -> np.ndarray:
     """Force magnitudes (extensor push, contractile pulls) at the given muscle lengths, N."""
-    return np.array([m.force_n(p, l) for m, p, l in zip(robot.muscles(), pressures_pa, lengths_m)])
+    return np.array([m.force_n(p, length) for m, p, length in zip(robot.muscles(), pressures_pa, lengths_m)])
 
 
 def _force_slopes(robot: PamManipulator, pressures_pa, lengths_m, h: float = 1e-6) -> np.ndarray:
-    return np.array([(m.force_n(p, l + h) - m.force_n(p, l - h)) / (2 * h)
-                     for m, p, l in zip(robot.muscles(), pressures_pa, lengths_m)])
+    return np.array([(m.force_n(p, length + h) - m.force_n(p, length - h)) / (2 * h)
+                     for m, p, length in zip(robot.muscles(), pressures_pa, lengths_m)])
 
 
 def _muscle_lengths(rod_solution: Solution) -> np.ndarray:
@@ -379,7 +379,9 @@ def bending_angle_rad(solution: Solution) -> float:
     return math.atan2(d3[0], d3[2])
 
 
-def tip_stiffness_n_per_m(robot: PamManipulator, pressures_pa, load_kg: float = 1.0, guess=None) -> tuple[float, float, Solution, Solution]:
+def tip_stiffness_n_per_m(
+    robot: PamManipulator, pressures_pa, load_kg: float = 1.0, guess=None
+) -> tuple[float, float, Solution, Solution]:
     """Paper 004's stiffness: k_x = W/|x_B - x_A|, k_z = W/|z_B - z_A| (A unloaded, B under load_kg)."""
     a = solve(robot, PamInputs(tuple(pressures_pa)), guess=guess)
     w = load_kg * G

@@ -34,7 +34,26 @@ from models.pam.correction import FittedCorrection, activation_pressure_pa, corr
 FORCE_MODELS = {"paper": 0, "ideal": 1, "chou-hannaford": 2, "tondu-lopez": 3}
 
 # Layout of the float64 parameter vector the numba kernel reads (see PamMuscle.as_array).
-P_L0, P_D0, P_TH0, P_WALL, P_C10, P_C01, P_A1, P_A2, P_A3, P_B1, P_B2, P_B3, P_K1, P_K2, P_KTL, P_MODEL, P_SIGN, P_CORR = range(18)
+(
+    P_L0,
+    P_D0,
+    P_TH0,
+    P_WALL,
+    P_C10,
+    P_C01,
+    P_A1,
+    P_A2,
+    P_A3,
+    P_B1,
+    P_B2,
+    P_B3,
+    P_K1,
+    P_K2,
+    P_KTL,
+    P_MODEL,
+    P_SIGN,
+    P_CORR,
+) = range(18)
 N_PARAMS = 18
 SLACK_BAND_N = 0.05  # width of the C1 rounding of max(f, 0) where a muscle goes slack, N
 
@@ -91,7 +110,9 @@ class PamMuscle:
 
     def force_slope_n_per_m(self, pressure_pa: float, length_m: float, step_m: float = 1e-6) -> float:
         """dF/dL at constant pressure (central difference), N/m."""
-        return (self.force_n(pressure_pa, length_m + step_m) - self.force_n(pressure_pa, length_m - step_m)) / (2 * step_m)
+        return (self.force_n(pressure_pa, length_m + step_m) - self.force_n(pressure_pa, length_m - step_m)) / (
+            2 * step_m
+        )
 
 
 @njit(cache=True)

@@ -47,12 +47,13 @@ def _gravity_forces(robot: RodDrivenRobot) -> np.ndarray:
     direction = np.asarray(robot.gravity_direction, dtype=float)
     g = robot.gravity_m_s2 * direction / np.linalg.norm(direction)
     F = np.zeros((S + 1, 3))
-    l = robot.segment_length_m
+    seg_len = robot.segment_length_m
     for s in range(S):
         m = s // N
         rods = 3 * (M - m)  # physically consistent rod count (notes §2.4, Eq. 11)
         # rod-length changes sum to zero over each 120-degree triple, so the segment mass is constant
-        mass = robot.density_kg_m3 * math.pi / 4.0 * l * (robot.backbone_diameter_m ** 2 + rods * robot.rod_diameter_m ** 2)
+        mass = robot.density_kg_m3 * math.pi / 4.0 * seg_len * (
+            robot.backbone_diameter_m ** 2 + rods * robot.rod_diameter_m ** 2)
         F[s] += 0.5 * mass * g      # centre of gravity at mid-segment (Eq. 10 as the notes read it)
         F[s + 1] += 0.5 * mass * g
         F[s + 1] += robot.disk_mass_kg * g

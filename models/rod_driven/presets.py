@@ -9,16 +9,15 @@ from __future__ import annotations
 
 import math
 
-
 from .params import RodDrivenRobot
 
 
 def _disk_mass_from_total(total_kg: float = 0.137) -> float:
     """Disk mass making the model's total mass equal the stated 137 g (§5.5), kg."""
     base = RodDrivenRobot()
-    rho, l, S = base.density_kg_m3, base.segment_length_m, base.segments
-    backbone = rho * math.pi / 4 * base.backbone_diameter_m ** 2 * l * S
-    rods = rho * math.pi / 4 * base.rod_diameter_m ** 2 * l * base.disks_per_module * sum(
+    rho, seg_len, S = base.density_kg_m3, base.segment_length_m, base.segments
+    backbone = rho * math.pi / 4 * base.backbone_diameter_m ** 2 * seg_len * S
+    rods = rho * math.pi / 4 * base.rod_diameter_m ** 2 * seg_len * base.disks_per_module * sum(
         3 * (base.modules - m) for m in range(base.modules))
     return (total_kg - backbone - rods) / S
 
@@ -57,7 +56,7 @@ def yang_sma() -> RodDrivenRobot:
 
     from models.sma_thermal import YANG_SMA_THERMAL
 
-    from .params import with_params   # not .calibration: that imports scipy.optimize (0.7 s)
+    from .params import with_params  # not .calibration: that imports scipy.optimize (0.7 s)
     calibrated = with_params(yang_sma_uncalibrated(), CALIBRATED_3N)
     g_cal = calibrated.sma_thermal.conductance_w_k
     if abs(YANG_SMA_THERMAL.conductance_w_k - g_cal) > 1e-6 * g_cal:

@@ -97,7 +97,10 @@ def disk_loads(robot: RodDrivenRobot, inputs: RodDrivenInputs) -> tuple[np.ndarr
     if tip.size != 3 or not np.all(np.isfinite(tip)):
         raise InputError("tip_force_n: expected 3 finite values (N)")
     F[S] += tip
-    for table, target, name in ((inputs.disk_forces_n, F, "disk_forces_n"), (inputs.disk_couples_nm, C, "disk_couples_nm")):
+    for table, target, name in (
+        (inputs.disk_forces_n, F, "disk_forces_n"),
+        (inputs.disk_couples_nm, C, "disk_couples_nm"),
+    ):
         for k, v in table.items():
             if not 1 <= int(k) <= S:
                 raise InputError(f"{name}: disk index {k} outside 1..{S}")

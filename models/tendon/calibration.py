@@ -64,7 +64,7 @@ def calibrate_youngs_modulus(robot: TendonRobot, tension_sets, measured_tips,
     obj = np.array([total_tip_error(robot, tension_sets, measured_tips, E) for E in grid])
     k = int(np.argmin(obj))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, n_sweep - 1)]
-    from scipy.optimize import minimize_scalar   # here: importing models.tendon must not cost 0.7 s
+    from scipy.optimize import minimize_scalar  # here: importing models.tendon must not cost 0.7 s
 
     res = minimize_scalar(lambda E: total_tip_error(robot, tension_sets, measured_tips, E),
                           bounds=(lo, hi), method="bounded", options={"xatol": 1e5})

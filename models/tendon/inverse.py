@@ -40,7 +40,7 @@ def inverse_tensions(robot: TendonRobot, target_tip, tip_force=(0.0, 0.0, 0.0), 
                      max_iter: int = 40, fd_step: float = 1e-4, step_tolerance: float = 1e-7,
                      trust_radius: float = 1.0) -> InverseResult:
     """Tensions in [0, max_tension] N minimising |tip - target|^2 / L^2 + reg * |T|^2 / (1 N)^2."""
-    from scipy.optimize import lsq_linear   # here, not at import: loading models.tendon must not cost 0.7 s
+    from scipy.optimize import lsq_linear  # here, not at import: loading models.tendon must not cost 0.7 s
 
     target = np.asarray(target_tip, dtype=float).reshape(3)
     n = len(robot.tendons)
@@ -123,6 +123,8 @@ def inverse_tensions(robot: TendonRobot, target_tip, tip_force=(0.0, 0.0, 0.0), 
             break
     err = float(np.linalg.norm(sol.tip_position - target))
     ok = bool(sol.converged and err <= tip_tolerance)
-    msg = f"{message} after {it} iterations; tip error {err:.3e} m" + ("" if ok else " (target not reached within tolerance)")
+    msg = f"{message} after {it} iterations; tip error {err:.3e} m" + (
+        "" if ok else " (target not reached within tolerance)"
+    )
     final_jac = jac if jac is not None else last_jac
     return InverseResult(t.copy(), sol, err, ok, msg, count, it, None if final_jac is None else final_jac * L)

@@ -50,7 +50,8 @@ def _cross(a, b, out):
 
 
 @nb.njit(cache=True)
-def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
+# noqa reason (C901): numba kernel: flat per-joint arithmetic, kept in one function for speed
+def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,  # noqa: C901
              rho_cable, m_lock, g, F_ext, C_ext, with_cables,
              res, P, R, E, span_len, span_unit, T, normal, angle, scratch):
     """Joint residuals ``res`` (n,), N m, plus the chain (P, R, E) and cable state (per span).
@@ -113,7 +114,9 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
             P[j + 1, i] = E[j, i] + R[j + 1, i, 2] * h[j + 1] / 2.0
             dPw[j, i] = R[j, i, 0] * Lj * d1 * bx + R[j, i, 1] * Lj * d1 * by + R[j, i, 2] * Lj * d2
             uw[j, i] = R[j, i, 0] * ux + R[j, i, 1] * uy
-            C[j, i] = P[j, i] + R[j, i, 0] * Lj * cb * bx + R[j, i, 1] * Lj * cb * by + R[j, i, 2] * (h[j] / 2.0 + Lj * cz)
+            C[j, i] = (
+                P[j, i] + R[j, i, 0] * Lj * cb * bx + R[j, i, 1] * Lj * cb * by + R[j, i, 2] * (h[j] / 2.0 + Lj * cz)
+            )
             dCw[j, i] = R[j, i, 0] * Lj * dcb * bx + R[j, i, 1] * Lj * dcb * by + R[j, i, 2] * Lj * dcz
     # body loads: force and moment about the disc centre
     tmp = np.empty(3)
@@ -242,10 +245,70 @@ def jacobian(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
     for k in range(n):
         bk = beta[k]
         beta[k] = bk + step
-        residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
-                 rho_cable, m_lock, g, F_ext, C_ext, with_cables, r1, P, R, E, span_len, span_unit, T, normal, angle, scratch)
+        residual(
+            beta,
+            axis,
+            L,
+            EI,
+            h,
+            m_disc,
+            m_rod,
+            holes,
+            end_disc,
+            F_sc,
+            mu0,
+            mu1,
+            fric_mask,
+            sdir,
+            rho_cable,
+            m_lock,
+            g,
+            F_ext,
+            C_ext,
+            with_cables,
+            r1,
+            P,
+            R,
+            E,
+            span_len,
+            span_unit,
+            T,
+            normal,
+            angle,
+            scratch,
+        )
         beta[k] = bk
         for i in range(n):
             Jout[i, k] = (r1[i] - res0[i]) / step
-    residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
-             rho_cable, m_lock, g, F_ext, C_ext, with_cables, r1, P, R, E, span_len, span_unit, T, normal, angle, scratch)
+    residual(
+        beta,
+        axis,
+        L,
+        EI,
+        h,
+        m_disc,
+        m_rod,
+        holes,
+        end_disc,
+        F_sc,
+        mu0,
+        mu1,
+        fric_mask,
+        sdir,
+        rho_cable,
+        m_lock,
+        g,
+        F_ext,
+        C_ext,
+        with_cables,
+        r1,
+        P,
+        R,
+        E,
+        span_len,
+        span_unit,
+        T,
+        normal,
+        angle,
+        scratch,
+    )

@@ -127,7 +127,10 @@ def _loads(robot: TwinPivotRobot, inputs: TwinPivotInputs) -> tuple[np.ndarray, 
         raise InputError("payload_kg: must be finite and >= 0")
     gdir = np.asarray(robot.gravity_direction, float)
     F[n] += tip + inputs.payload_kg * robot.gravity_m_s2 * gdir / np.linalg.norm(gdir)
-    for table, target, name in ((inputs.disc_forces_n, F, "disc_forces_n"), (inputs.disc_couples_nm, C, "disc_couples_nm")):
+    for table, target, name in (
+        (inputs.disc_forces_n, F, "disc_forces_n"),
+        (inputs.disc_couples_nm, C, "disc_couples_nm"),
+    ):
         for k, v in table.items():
             if not 1 <= int(k) <= n:
                 raise InputError(f"{name}: disc index {k} outside 1..{n}")
@@ -276,7 +279,9 @@ def solve(robot: TwinPivotRobot, inputs: TwinPivotInputs, guess=None, max_iter: 
         for _ in range(8):
             beta, norm, k, msg = _newton(pb, beta, robot.tolerance, max_iter)
             iters += k
-            s_new = _direction(robot, asm, "adaptive", distal_lengths(asm, asm.work["span_len"].copy()), inputs.previous)
+            s_new = _direction(
+                robot, asm, "adaptive", distal_lengths(asm, asm.work["span_len"].copy()), inputs.previous
+            )
             if np.array_equal(s_new, pb.sdir):
                 settled = True
                 break
