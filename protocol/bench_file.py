@@ -137,7 +137,8 @@ def load_bench(path: str | Path, spec: DeviceSpec | None = None, max_load: float
     return parse_bench(TomlFile.load(path), spec, max_load)
 
 
-def parse_bench(doc: TomlFile, spec: DeviceSpec | None = None, max_load: float | None = DEFAULT_LIMIT) -> Bench:
+# noqa reason (C901): flat section-by-section validation of the bench file, one error message per field
+def parse_bench(doc: TomlFile, spec: DeviceSpec | None = None, max_load: float | None = DEFAULT_LIMIT) -> Bench:  # noqa: C901
     spec = spec or load_spec()
     data = doc.data
     for key in data:

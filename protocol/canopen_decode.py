@@ -72,8 +72,17 @@ class CanopenDecoder:
             from canopen.emcy import EmcyError
 
             code = int.from_bytes(data[0:2], "little")
-            return Frame("canopen", service, node, name, {"code": f"0x{code:04X}", "register": data[2],
-                                                          "description": EmcyError(code, data[2], data[3:], 0).get_desc()})
+            return Frame(
+                "canopen",
+                service,
+                node,
+                name,
+                {
+                    "code": f"0x{code:04X}",
+                    "register": data[2],
+                    "description": EmcyError(code, data[2], data[3:], 0).get_desc(),
+                },
+            )
         if service in ("SDO_RX", "SDO_TX") and len(data) == _SDO_DLC:
             return Frame("canopen", service, node, name, self._sdo(node, service, data))
         if service.endswith(tuple("1234")) and "PDO" in service:

@@ -96,7 +96,10 @@ def socketcan_available(channel: str = "vcan0") -> tuple[bool, str]:
     if not hasattr(socket, "AF_CAN"):
         return False, "this Python has no AF_CAN (SocketCAN) support"
     if not os.path.exists(f"/sys/class/net/{channel}"):
-        return False, f"no SocketCAN interface {channel} on this kernel (create it with: ip link add dev {channel} type vcan)"
+        return (
+            False,
+            f"no SocketCAN interface {channel} on this kernel (create it with: ip link add dev {channel} type vcan)",
+        )
     try:
         s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
         s.bind((channel,))

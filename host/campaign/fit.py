@@ -20,8 +20,8 @@ Measurement ``tip_pose`` (tendon robots, ``models.tendon``): for every ``measure
 tip the model predicts at the whole tensions the load cells read over that step's averaging window, with the
 step's tip load, minus the tip the tracker measured, in mm.  Whole tensions come from the raw counts less the
 cell's no-load zero (``[devices.model] zero_offset_counts`` of a simulated cell, else ``[devices.params]
-offset``), times its scale: a tare would hide the tension the rod's sag puts on the upper tendon at rest.  A run recorded by a campaign keeps its own
-preset overrides; the fitted parameters replace those of the same name.
+offset``), times its scale: a tare would hide the tension the rod's sag puts on the upper tendon at rest.
+A run recorded by a campaign keeps its own preset overrides; the fitted parameters replace those of the same name.
 
 Measurement ``stiffness`` (the rod-driven robot, the simulator's plant replayed): for every
 ``measure_stiffness`` of a run, the plant of the run's bench, with the candidate parameters, solved at the
@@ -73,7 +73,8 @@ def _num(doc, kp, v, what) -> float:
     return float(v)
 
 
-def load_fit(path: str | Path) -> FitSpec:
+# noqa reason (C901): flat field-by-field validation of the [fit] table, one error message per field
+def load_fit(path: str | Path) -> FitSpec:  # noqa: C901
     """Parse and check a fit file and the runs it names; FileError ``path:line: ...``."""
     from host.campaign import presets
     from host.campaign.worker import BENCH_FILE, POINT_FILE
@@ -94,7 +95,9 @@ def load_fit(path: str | Path) -> FitSpec:
         raise doc.error(("fit", "name") if "name" in f else ("fit",), f"fit.name: expected a name, got {name!r}")
     measurement = f.get("measurement", "tip_pose")
     if measurement not in MEASUREMENTS:
-        raise doc.error(("fit", "measurement"), f"fit.measurement: {measurement!r} is not one of {', '.join(MEASUREMENTS)}")
+        raise doc.error(
+            ("fit", "measurement"), f"fit.measurement: {measurement!r} is not one of {', '.join(MEASUREMENTS)}"
+        )
     here = Path(doc.path).parent
     dirs: list[Path] = []
     if ("campaign" in f) == ("runs" in f):

@@ -169,7 +169,8 @@ def _unknown(doc: TomlFile, table: dict, kp: tuple, known: tuple, what: str) -> 
             raise doc.error((*kp, k), f"{what}: unknown key {k!r} (known: {', '.join(known)})")
 
 
-def load_campaign(path: str | Path, version: str | None = None) -> Campaign:
+# noqa reason (C901): flat field-by-field validation of the campaign file, one error message per field
+def load_campaign(path: str | Path, version: str | None = None) -> Campaign:  # noqa: C901
     """Parse and validate a campaign file and every point it makes; FileError ``path:line: ...``."""
 
     from host.sequence import load_sequence
@@ -216,7 +217,9 @@ def load_campaign(path: str | Path, version: str | None = None) -> Campaign:
     try:
         _, bench = load_sequence(seq_path, bench_path=bench_path)
     except FileError as exc:
-        raise FileError(exc.path, exc.line, f"{exc.detail} (the sequence of campaign {doc.where(('campaign', 'sequence'))})") from None
+        raise FileError(
+            exc.path, exc.line, f"{exc.detail} (the sequence of campaign {doc.where(('campaign', 'sequence'))})"
+        ) from None
     bench_path = Path(bench.source.path)
     faults = c.get("faults")
     if faults is not None and not isinstance(faults, dict):
@@ -228,8 +231,10 @@ def load_campaign(path: str | Path, version: str | None = None) -> Campaign:
     def target_of(kp: tuple, table: dict, what: str) -> str:
         t = table.get("target")
         if not isinstance(t, str) or not t:
-            raise doc.error(kp if "target" not in table else (*kp, "target"), f"{what}: missing target (a dotted path; "
-                                                                             f"vsbench campaign --targets FILE lists them)")
+            raise doc.error(
+                kp if "target" not in table else (*kp, "target"),
+                f"{what}: missing target (a dotted path; vsbench campaign --targets FILE lists them)",
+            )
         if t not in catalog.targets:
             near = catalog.nearest(t)
             hint = f" (nearest: {', '.join(near)})" if near else ""
@@ -250,7 +255,9 @@ def load_campaign(path: str | Path, version: str | None = None) -> Campaign:
         t = target_of(kp, a, what)
         values = a.get("values")
         if not isinstance(values, list):
-            raise doc.error((*kp, "values") if "values" in a else kp, f"{what}: values: expected a list, got {values!r}")
+            raise doc.error(
+                (*kp, "values") if "values" in a else kp, f"{what}: values: expected a list, got {values!r}"
+            )
         if not values:
             raise doc.error((*kp, "values"), f"{what}: values: empty axis (give at least one value)")
         if any(isinstance(v, (dict,)) for v in values):
@@ -282,7 +289,9 @@ def load_campaign(path: str | Path, version: str | None = None) -> Campaign:
                 raise doc.error((*kp, p), f"{what}: {p} is not a parameter of a {dist} distribution "
                                           f"({', '.join(DISTRIBUTIONS[dist])})")
         if dist == "uniform" and not params["low"] < params["high"]:
-            raise doc.error((*kp, "high"), f"{what}: uniform: high {params['high']:g} must exceed low {params['low']:g}")
+            raise doc.error(
+                (*kp, "high"), f"{what}: uniform: high {params['high']:g} must exceed low {params['low']:g}"
+            )
         for p in ("std", "sigma"):
             if p in params and not params[p] > 0:
                 raise doc.error((*kp, p), f"{what}: {p} {params[p]:g} must be positive")

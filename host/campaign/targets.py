@@ -95,7 +95,8 @@ def _set(root, keypath: tuple, value) -> None:
     node[keypath[-1]] = value
 
 
-def build_catalog(bench, sequence_data: dict, faults: dict) -> Catalog:
+# noqa reason (C901): one branch per target kind of the catalog; splitting it is a refactor of its own
+def build_catalog(bench, sequence_data: dict, faults: dict) -> Catalog:  # noqa: C901
     """Every target of a (validated) bench, the raw data of its sequence file and a raw fault plan."""
     from host.sequence.schema import STEPS, fields_of
     from protocol.spec import load_spec

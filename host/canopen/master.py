@@ -195,8 +195,20 @@ class CanopenMaster:
             f = link.sdo.failed
             link.config_error = f"{f.describe()}: {f.error}"
             link.configuring = False
-            events = [_event(t, "sdo_error", p.name, {"node_id": link.node_id, "object": f"0x{f.index:04X}:{f.subindex}",
-                                                      "what": f.what, "error": f.error}) for p in link.proxies]
+            events = [
+                _event(
+                    t,
+                    "sdo_error",
+                    p.name,
+                    {
+                        "node_id": link.node_id,
+                        "object": f"0x{f.index:04X}:{f.subindex}",
+                        "what": f.what,
+                        "error": f.error,
+                    },
+                )
+                for p in link.proxies
+            ]
             return events + self._refresh_states(link, t)
         if link.configuring and link.sdo.idle:
             link.configuring = False

@@ -6,7 +6,9 @@ import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("run_dir", metavar="DIR", help="a run directory written by vsbench run, or a campaign directory")
+    parser.add_argument(
+        "run_dir", metavar="DIR", help="a run directory written by vsbench run, or a campaign directory"
+    )
     parser.add_argument("--no-plots", action="store_true", help="only the text summary")
 
 

@@ -44,15 +44,15 @@ def _error(text: str) -> int:
     return 2
 
 
-def run(args: argparse.Namespace) -> int:
+# noqa reason (C901): linear CLI flow (argument checks, run, summary printing); split in a later refactor
+def run(args: argparse.Namespace) -> int:  # noqa: C901
     import os
     import signal
 
+    from host.sequence import load_sequence
     from protocol.clock import RealClock
     from protocol.tomlfile import FileError
     from protocol.transport import DEFAULT_UDP_PORT, BusConfig, TransportError, open_bus
-
-    from host.sequence import load_sequence
 
     if args.steps:
         from host.sequence.schema import reference
@@ -96,8 +96,8 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
 
     from host.node import HostNode
-    from host.rundir import RunDir
     from host.run import ConsoleOperator, Runner, SimOperator
+    from host.rundir import RunDir
 
     sim = None
     if embedded:
@@ -171,7 +171,9 @@ def run(args: argparse.Namespace) -> int:
     for key, table in metrics.items():
         if key.startswith("stiffness_n_per_m_by_") and key != "stiffness_n_per_m_by_step":
             ses = metrics.get(key.replace("stiffness_n_per_m_by_", "stiffness_se_n_per_m_by_"), {})
-            print(f"  {key}: " + ", ".join(f"{k}: {v:.4g} +- {float(ses.get(k) or 'nan'):.2g}" for k, v in table.items()))
+            print(
+                f"  {key}: " + ", ".join(f"{k}: {v:.4g} +- {float(ses.get(k) or 'nan'):.2g}" for k, v in table.items())
+            )
     if not result.ok:
         where = s.get("aborted_step", {})
         print(f"vsbench run: aborted at step {where.get('label')} ({where.get('type')} {where.get('name')!r}): "
@@ -194,7 +196,7 @@ def open_embedded(bench, channel: str, *, seed: int = 0, realtime: bool = False)
         cfg = BusConfig("virtual", channel)
         sim_bus, host_bus = open_bus(cfg), open_bus(cfg)    # the baseline of before: python-can virtual
     else:
-        from firmware_sim.link import link_pair              # the same pair without a deepcopy per frame
+        from firmware_sim.link import link_pair  # the same pair without a deepcopy per frame
         sim_bus, host_bus = link_pair(channel)
     try:
         sim = Simulator(bench, sim_bus, clock, seed=seed)

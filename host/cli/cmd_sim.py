@@ -37,7 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "needs CAP_SYS_NICE, otherwise a warning and normal scheduling")
 
 
-def run(args: argparse.Namespace) -> int:
+# noqa reason (C901): linear CLI flow (argument checks, start, wait); split in a later refactor
+def run(args: argparse.Namespace) -> int:  # noqa: C901
     import signal
     import threading
 

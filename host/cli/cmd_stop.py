@@ -24,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", help="write the traffic to this .blf/.asc file")
 
 
-def run(args: argparse.Namespace) -> int:
+# noqa reason (C901): linear CLI flow (argument checks, stop, confirm); split in a later refactor
+def run(args: argparse.Namespace) -> int:  # noqa: C901
     import time
 
     from protocol.codec import get_codec

@@ -52,12 +52,11 @@ def run(args: argparse.Namespace) -> int:
         except ReplayError as exc:
             return _error(str(exc))
     else:
+        from host.view.watch import BusWatcher
         from protocol.bench_file import load_bench
         from protocol.clock import RealClock
         from protocol.tomlfile import FileError
         from protocol.transport import DEFAULT_UDP_PORT, BusConfig, TransportError, open_bus
-
-        from host.view.watch import BusWatcher
 
         try:
             bench = load_bench(args.bench)

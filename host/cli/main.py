@@ -27,12 +27,21 @@ COMMANDS: dict[str, tuple[str, str] | dict] = {
         "tendon-cosserat": ("host.cli.solve_tendon_cosserat", "Cosserat statics of a tendon-driven rod (paper 002)"),
         "pam-cosserat": ("host.cli.solve_pam_cosserat", "Cosserat statics of the PAM manipulator (paper 004)"),
         "erem": ("host.cli.solve_erem", "extensible Kirchhoff rod of the eREM arm (paper 001)"),
-        "sma-thermal": ("host.cli.solve_sma_thermal", "SMA heating and cooling times of a rod-driven preset (paper 000)"),
+        "sma-thermal": (
+            "host.cli.solve_sma_thermal",
+            "SMA heating and cooling times of a rod-driven preset (paper 000)",
+        ),
     },
     "budget": ("host.cli.cmd_budget", "bus-load budget of a bench's periodic traffic"),
-    "campaign": ("host.cli.cmd_campaign", "many simulated runs over parameter grids, Monte Carlo and seeds on Dask; fit"),
+    "campaign": (
+        "host.cli.cmd_campaign",
+        "many simulated runs over parameter grids, Monte Carlo and seeds on Dask; fit",
+    ),
     "view": ("host.cli.cmd_view", "the bench in the browser: watch a live bus or replay a run directory"),
-    "firmware": {"build": ("host.cli.cmd_firmware", "compile the lab boards' C firmware (host build; --cross for MCUs)"), "run": ("host.cli.cmd_firmware", "run a bench's firmware devices as one board process on a new pty")},
+    "firmware": {
+        "build": ("host.cli.cmd_firmware", "compile the lab boards' C firmware (host build; --cross for MCUs)"),
+        "run": ("host.cli.cmd_firmware", "run a bench's firmware devices as one board process on a new pty"),
+    },
 }
 
 

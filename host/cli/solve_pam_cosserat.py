@@ -8,8 +8,14 @@ from __future__ import annotations
 
 import argparse
 
-from host.cli.solve_common import (add_common_arguments, guarded, parse_floats, parse_pressures_kpa, preset_from,
-                                   run_solve_command)
+from host.cli.solve_common import (
+    add_common_arguments,
+    guarded,
+    parse_floats,
+    parse_pressures_kpa,
+    preset_from,
+    run_solve_command,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

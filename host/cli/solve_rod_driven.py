@@ -10,8 +10,6 @@ import argparse
 from host.cli.solve_common import UsageError, add_common_arguments, guarded, parse_floats, run_solve_command
 
 
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="yang-sma", help="robot preset (yang-sma, yang-sma-table2)")
     parser.add_argument("--displacements", default=None, metavar="D11,...,D23",

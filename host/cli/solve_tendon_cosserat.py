@@ -73,7 +73,7 @@ def _number(value, where: str, name: str, positive: bool = False, nonneg: bool =
     return v
 
 
-def parse_robot_text(text: str, path: str = "<robot>"):
+def parse_robot_text(text: str, path: str = "<robot>"):  # noqa: C901 (flat key-by-key parser of the robot text format)
     """A :class:`models.tendon.TendonRobot` from TOML text; :class:`RobotFileError` names file:line."""
     import tomllib
 

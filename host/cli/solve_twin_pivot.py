@@ -10,7 +10,6 @@ import argparse
 from host.cli.solve_common import UsageError, add_common_arguments, guarded, parse_floats, run_solve_command
 
 
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="twin-pivot", help="robot preset (twin-pivot)")
     parser.add_argument("--tensions", default=None, metavar="T1,...", help="cable tensions at the force sensors, N")

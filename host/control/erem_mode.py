@@ -55,8 +55,8 @@ class EremModeConfig:
     lock_timeout_s: float = 1.0               # assumed: ES08MAII ~0.1 s/60 deg, cam travel well under 0.5 s
     unlock_timeout_s: float = 1.0             # assumed, as lock_timeout_s
     pressure_min_pa: float = 0.0              # regulator range used: 0 ..
-    pressure_max_pa: float = 0.35e6           # paper 001 Table 1: P_max 0.35 MPa
-    pneumatic_kp_pa_per_m: float = 2.0e6      # assumed: ~0.27 loop gain with the 0.137 mm/kPa elongation (48 mm / 0.35 MPa)
+    pressure_max_pa: float = 0.35e6  # paper 001 Table 1: P_max 0.35 MPa
+    pneumatic_kp_pa_per_m: float = 2.0e6  # assumed: ~0.27 loop gain with the 0.137 mm/kPa elongation (48 mm / 0.35 MPa)
     pneumatic_ki_pa_per_m_s: float = 1.5e7    # assumed: ~2 rad/s integral crossover on that plant
     pneumatic_kd_pa_s_per_m: float = 0.0      # assumed: none (potentiometer quantisation makes D noisy)
 

@@ -20,13 +20,11 @@ The thermal model is ``models.sma_thermal`` (not duplicated here).
 from __future__ import annotations
 
 import abc
-
 import math
 from dataclasses import dataclass, field
 from enum import Enum
 
-from models.sma_thermal import (SmaThermalParams, current_for_temperature_a, steady_temperature_c,
-                                time_to_reach_s)
+from models.sma_thermal import SmaThermalParams, current_for_temperature_a, steady_temperature_c, time_to_reach_s
 
 
 class SmaPhase(str, Enum):

@@ -83,14 +83,18 @@ class SwitchingPidConfig:
             raise ValueError("SwitchingPidConfig: stage 0 must have within=inf (it runs far from the setpoint)")
         for a, b in zip(self.stages, self.stages[1:]):
             if not b.within < a.within:
-                raise ValueError(f"SwitchingPidConfig: stage bands must strictly decrease, got {a.within} then {b.within}")
+                raise ValueError(
+                    f"SwitchingPidConfig: stage bands must strictly decrease, got {a.within} then {b.within}"
+                )
         for i, s in enumerate(self.stages):
             if s.kp < 0 or s.ki < 0 or s.kd < 0 or s.within <= 0:
                 raise ValueError(f"SwitchingPidConfig: stage {i} needs kp, ki, kd >= 0 and within > 0, got {s}")
         if self.switch_mode not in SWITCH_MODES:
             raise ValueError(f"SwitchingPidConfig: switch_mode must be one of {SWITCH_MODES}, got {self.switch_mode!r}")
         if self.anti_windup not in ANTI_WINDUP_MODES:
-            raise ValueError(f"SwitchingPidConfig: anti_windup must be one of {ANTI_WINDUP_MODES}, got {self.anti_windup!r}")
+            raise ValueError(
+                f"SwitchingPidConfig: anti_windup must be one of {ANTI_WINDUP_MODES}, got {self.anti_windup!r}"
+            )
         if not self.output_min < self.output_max:
             raise ValueError(f"SwitchingPidConfig: output_min {self.output_min} must be < output_max {self.output_max}")
         if self.rate_limit_per_s <= 0 or self.derivative_filter_s < 0 or self.max_dt_s <= 0:

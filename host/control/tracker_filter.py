@@ -4,8 +4,8 @@ Trackers: trakSTAR (paper 000/001, error < 1 mm) and OptiTrack (paper 002, max R
 Noise model: white position noise ``noise_std_m`` per axis; marker motion with white acceleration of
 spectral density ``process_q`` (m^2/s^3), discretised exactly (``Q_continuous_white_noise``), so the
 filter is the same at any frame rate.  A missing marker (NaN row: occluded, out of range) is predicted
-only and flagged; after ``stale_s`` without a fix it is invalid, and the next fix restarts it.  ``MarkerAverager`` gives paper 001's
-"average of 5 samples" for static captures.
+only and flagged; after ``stale_s`` without a fix it is invalid, and the next fix restarts it.
+``MarkerAverager`` gives paper 001's "average of 5 samples" for static captures.
 """
 from __future__ import annotations
 

@@ -33,7 +33,9 @@ class MotorProxy(DeviceProxy):
 
     def set_velocity(self, velocity_m_s: float) -> None:
         vmax = self.param("max_velocity")
-        self._send("VELOCITY", velocity_setpoint=self.check_range("velocity_setpoint", velocity_m_s, -vmax, vmax, "m/s"))
+        self._send(
+            "VELOCITY", velocity_setpoint=self.check_range("velocity_setpoint", velocity_m_s, -vmax, vmax, "m/s")
+        )
 
     def set_current(self, current_a: float) -> None:
         imax = self.param("max_current")

@@ -38,8 +38,10 @@ def summary_page(run_dir: str | Path) -> str:
         lines.append(f"- aborted at step {a.get('label')} ({a.get('type')} {a.get('name')!r}) {a.get('where') or ''}")
     lines.append(f"- duration {s.get('duration_s')} s at {s.get('control_rate_hz')} Hz, {s.get('cycles')} cycles "
                  f"({s.get('late_cycles')} late)")
-    lines.append(f"- frames {s.get('frames')} (sent {s.get('frames_sent')}, received {s.get('frames_received')}, "
-                 f"malformed {s.get('malformed_frames')}), {s.get('signals_rows')} signal rows, {s.get('events')} events")
+    lines.append(
+        f"- frames {s.get('frames')} (sent {s.get('frames_sent')}, received {s.get('frames_received')}, "
+        f"malformed {s.get('malformed_frames')}), {s.get('signals_rows')} signal rows, {s.get('events')} events"
+    )
     m = s.get("metrics", {})
     tables = {k: v for k, v in m.items() if k.startswith("stiffness_n_per_m_by_") and k != "stiffness_n_per_m_by_step"}
     if tables:

@@ -5,8 +5,9 @@ Every writer flushes as it goes (events line by line, signals every ``flush_ever
 every byte up to the stop.
 
 signals.csv: first column ``t_s`` (clock seconds since the run started), then one column per decoded
-signal, a single header row of ``<device>.<signal>[<unit>]`` names (e.g. ``rod11.position[m]``, ``sma1.temperature[degC]``,
-``tracker.m0.x[m]``, ``rod11.state``), sample-and-hold at the control rate; empty before a first value.
+signal, a single header row of ``<device>.<signal>[<unit>]`` names (e.g. ``rod11.position[m]``,
+``sma1.temperature[degC]``, ``tracker.m0.x[m]``, ``rod11.state``), sample-and-hold at the control rate; empty before a
+first value.
 """
 from __future__ import annotations
 
@@ -127,9 +128,13 @@ class RunDir:
         check_not_recorded(self.path, force=overwrite)
         self.path.mkdir(parents=True, exist_ok=True)
         (self.path / "plots").mkdir(exist_ok=True)
-        if overwrite:   # the replaced run's summary and plots must not pass for this run's if it stops early
-            for stale in [self.path / "summary.json", self.path / "tracker.csv", self.path / "tracker_registration.json",
-                          *(self.path / "plots").glob("*.png")]:
+        if overwrite:  # the replaced run's summary and plots must not pass for this run's if it stops early
+            for stale in [
+                self.path / "summary.json",
+                self.path / "tracker.csv",
+                self.path / "tracker_registration.json",
+                *(self.path / "plots").glob("*.png"),
+            ]:
                 stale.unlink(missing_ok=True)
         self.frames = FrameLog(self.path / "frames.blf")
         self.signals = SignalWriter(self.path / "signals.csv")

@@ -203,8 +203,25 @@ STEPS: dict[str, dict[str, F]] = {
     },
 }
 
-STEP_TYPES = ("move", "tare", "set_tensions", "set_lengths", "set_pressures", "stiffen", "release", "apply_load", "await_load", "hold",
-              "measure_stiffness", "measure_pose", "track_tip", "wait_until", "register_tracker", "sweep", "repeat")
+STEP_TYPES = (
+    "move",
+    "tare",
+    "set_tensions",
+    "set_lengths",
+    "set_pressures",
+    "stiffen",
+    "release",
+    "apply_load",
+    "await_load",
+    "hold",
+    "measure_stiffness",
+    "measure_pose",
+    "track_tip",
+    "wait_until",
+    "register_tracker",
+    "sweep",
+    "repeat",
+)
 STIFFEN_METHODS = ("sma", "erem_lock", "pam_cocontraction")
 
 

@@ -6,10 +6,9 @@ import math
 import re
 from pathlib import Path
 
+from host.sequence.schema import REQUIRED, STEP_TYPES, STIFFEN_METHODS, F, Ref, Sequence, Step, fields_of
 from protocol.bench_file import Bench, load_bench
 from protocol.tomlfile import FileError, TomlFile
-
-from host.sequence.schema import REQUIRED, STEP_TYPES, STIFFEN_METHODS, F, Ref, Sequence, Step, fields_of
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _SEQUENCE_KEYS = {"name", "bench", "description"}
@@ -118,14 +117,8 @@ class _Validator:
         return Step(stype, name or f"{stype}{label}", fields, self.lines.where(kp), label, kp, children)
 
     # -- fields ------------------------------------------------------------------------------
-    def field(self, raw: dict, kp: tuple, key: str, f: F, what: str, scope: dict):
-        at = (*kp, key)
-        if key not in raw:
-            if f.default is REQUIRED:
-                raise self.fail(kp, f"{what}: missing field {key!r}" + (f" ({f.unit})" if f.unit else ""))
-            return f.default
-        value = raw[key]
-        label = f"{what}: field {key}"
+    def _scalar_field(self, value, at: tuple, label: str, f: F):
+        """A text, bool or int field's value, checked."""
         k = f.kind
         if k == "text":
             if not isinstance(value, str) or not value:
@@ -137,12 +130,23 @@ class _Validator:
             if not isinstance(value, bool):
                 raise self.fail(at, f"{label}: expected true or false, got {value!r}")
             return value
-        if k == "int":
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise self.fail(at, f"{label}: expected an integer, got {value!r}")
-            if not f.lo <= value <= f.hi:
-                raise self.fail(at, f"{label}: {value} outside [{f.lo:g}, {f.hi:g}]")
-            return value
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(at, f"{label}: expected an integer, got {value!r}")
+        if not f.lo <= value <= f.hi:
+            raise self.fail(at, f"{label}: {value} outside [{f.lo:g}, {f.hi:g}]")
+        return value
+
+    def field(self, raw: dict, kp: tuple, key: str, f: F, what: str, scope: dict):
+        at = (*kp, key)
+        if key not in raw:
+            if f.default is REQUIRED:
+                raise self.fail(kp, f"{what}: missing field {key!r}" + (f" ({f.unit})" if f.unit else ""))
+            return f.default
+        value = raw[key]
+        label = f"{what}: field {key}"
+        k = f.kind
+        if k in ("text", "bool", "int"):
+            return self._scalar_field(value, at, label, f)
         if k == "number":
             return self.number(value, at, label, f, scope)
         if k == "vec3":
@@ -248,7 +252,8 @@ class _Validator:
         return f"{entry.role}.{sig}"
 
     # -- rules across fields -----------------------------------------------------------------
-    def cross_checks(self, stype: str, fields: dict, raw: dict, kp: tuple, what: str, scope: dict) -> None:
+    # noqa reason (C901): one cross-check per step type, each with its own message
+    def cross_checks(self, stype: str, fields: dict, raw: dict, kp: tuple, what: str, scope: dict) -> None:  # noqa: C901
         b = self.bench
         if stype == "move":
             if (fields["setpoints"] is None) == (fields["tip"] is None):

@@ -58,8 +58,10 @@ class NdiSource(TrackerSource):
 
     def open(self, now: float) -> None:
         if not self.clock.is_real_time:
-            self.error = (f"{self.driver}: no serial line in an embedded run (one process, simulated clock); run the host "
-                          f"against vsbench sim (--interface) or use a natnet tracker")
+            self.error = (
+                f"{self.driver}: no serial line in an embedded run (one process, simulated clock); run the host "
+                f"against vsbench sim (--interface) or use a natnet tracker"
+            )
             return
         self._thread = threading.Thread(target=self._run, name=f"vsbench-ndi-{self.config.serial_port}", daemon=True)
         self._thread.start()
