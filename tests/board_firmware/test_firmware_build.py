@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from firmware.tools import build, generate
+from firmware.tools import build, generate  # noqa: E402 (needs ROOT on sys.path, inserted just above)
 
 
 def _vsbench(*args, timeout=120):
@@ -30,7 +30,9 @@ def test_stale_check_names_a_changed_or_missing_file(tmp_path):
         shutil.copy(p, tmp_path / p.name)
     assert generate.stale_files(tmp_path) == []
     tables = tmp_path / "fw_tables.c"
-    tables.write_text(tables.read_text().replace("0x3DCCCCCDul", "0x3DCCCCCEul", 1))   # watchdog default 0.1 s, 1 ulp off
+    tables.write_text(
+        tables.read_text().replace("0x3DCCCCCDul", "0x3DCCCCCEul", 1)
+    )  # watchdog default 0.1 s, 1 ulp off
     (tmp_path / "bench_wire.h").unlink()
     assert sorted(p.name for p in generate.stale_files(tmp_path)) == ["bench_wire.h", "fw_tables.c"]
 
@@ -53,7 +55,9 @@ def test_vsbench_firmware_build_succeeds_with_no_warnings(tmp_path):
     r = _vsbench("firmware", "build", "--force", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert "(no warnings)" in r.stdout
-    assert "board tables: isbister-endoscope, yang-sma-drivers, sun-erem-locks (system compiler, no warnings)" in r.stdout
+    assert (
+        "board tables: isbister-endoscope, yang-sma-drivers, sun-erem-locks (system compiler, no warnings)" in r.stdout
+    )
     binary = tmp_path / "host" / build.HOST_BINARY
     assert binary.exists()
     built = binary.stat().st_mtime_ns

@@ -112,8 +112,13 @@ def test_canopen_bench_runs_the_native_sequence_with_the_same_stiffness(short_ru
 
 
 @pytest.mark.skipif(os.environ.get("VSBENCH_CANOPEN_FULL") != "1", reason="set VSBENCH_CANOPEN_FULL=1 (~2 min)")
-@pytest.mark.parametrize("example,native,canopen", [("yang-sma-stiffening", "yang-sma", "yang-sma-canopen"),
-                                                    ("pam-cocontraction", "pam-manipulator", "pam-manipulator-canopen")])
+@pytest.mark.parametrize(
+    "example,native,canopen",
+    [
+        ("yang-sma-stiffening", "yang-sma", "yang-sma-canopen"),
+        ("pam-cocontraction", "pam-manipulator", "pam-manipulator-canopen"),
+    ],
+)
 def test_full_examples_on_the_canopen_benches(tmp_path, example, native, canopen):
     seq = ROOT / "examples" / f"{example}.toml"
     nat = run(seq, BENCHES / f"{native}.toml", tmp_path / "native")

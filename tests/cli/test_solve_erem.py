@@ -39,9 +39,9 @@ def test_locked_mode_deflects_less_under_the_same_load(capsys):
     _, out_u, _ = run_cli(capsys, "--pressures", "50,50,50", "--tip-load", "2.5,0,0", "--json")
     code, out_l, _ = run_cli(capsys, "--pressures", "50,50,50", "--tip-load", "2.5,0,0", "--locked", "--json")
     assert code == 0
-    u, l = json.loads(out_u), json.loads(out_l)
-    assert l["internal"]["locked"] is True and len(l["internal"]["lock_lengths_m"]) == 3
-    assert 0 < l["tip"][0] < u["tip"][0]
+    u, lk = json.loads(out_u), json.loads(out_l)
+    assert lk["internal"]["locked"] is True and len(lk["internal"]["lock_lengths_m"]) == 3
+    assert 0 < lk["tip"][0] < u["tip"][0]
 
 
 def test_negative_tip_load_parses(capsys):

@@ -16,7 +16,9 @@ def _run(capsys, *argv):
 
 
 def test_zero_gravity_conf_1_1_prints_the_closed_form_tip(capsys):
-    code, out, _ = _run(capsys, "--preset", "yang-sma", "--displacements", "4,-2,-2,2,-4,2", "--gravity", "off", "--json")
+    code, out, _ = _run(
+        capsys, "--preset", "yang-sma", "--displacements", "4,-2,-2,2,-4,2", "--gravity", "off", "--json"
+    )
     assert code == 0
     rec = json.loads(out)
     for key in ("tip", "shape", "converged", "iterations", "residual", "solve_ms"):

@@ -152,7 +152,9 @@ def test_heartbeats_at_their_periods_within_10_percent(board):
         # least-squares slope of receive time over beat number: one late delivery does not decide it
         n = len(beats)
         k_mean, t_mean = (n - 1) / 2, sum(b.t for b in beats) / n
-        slope = sum((k - k_mean) * (b.t - t_mean) for k, b in enumerate(beats)) / sum((k - k_mean) ** 2 for k in range(n))
+        slope = sum((k - k_mean) * (b.t - t_mean) for k, b in enumerate(beats)) / sum(
+            (k - k_mean) ** 2 for k in range(n)
+        )
         assert slope == pytest.approx(period, rel=0.10), f"{dev}: period {slope:.4f} s, configured {period} s"
 
 

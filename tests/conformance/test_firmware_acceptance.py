@@ -92,7 +92,10 @@ def test_sma_board_goes_to_zero_amps_within_twice_the_watchdog_when_the_host_is_
             tap.attach(board_tty)
             for name in ("SMA0_STATUS", "SMA1_STATUS"):
                 r = tap.wait_for("board", lambda r, n=name: r.name == n and r.signals["current"] > 0.9, 40.0)
-                assert r is not None, f"{name}: the host never drove 1 A ({host.poll()}: {host.stderr.read() if host.poll() is not None else ''})"
+                assert r is not None, (
+                    f"{name}: the host never drove 1 A "
+                    f"({host.poll()}: {host.stderr.read() if host.poll() is not None else ''})"
+                )
             host.send_signal(signal.SIGKILL)
             host.wait(10)
             time.sleep(2 * WATCHDOG_S + 0.3)

@@ -31,8 +31,8 @@ class EremPlant:
         self.band = 2.5e-3
 
     def read(self):
-        l = self.length + (self.noise_m * self.rng.standard_normal() if self.noise_m else 0.0)
-        return round(l / POT_RES) * POT_RES
+        length = self.length + (self.noise_m * self.rng.standard_normal() if self.noise_m else 0.0)
+        return round(length / POT_RES) * POT_RES
 
     def advance(self, cmd, t, dt):
         if cmd.lock != self._lock_cmd:

@@ -101,7 +101,10 @@ def test_single_spike_rejected_but_a_real_step_is_followed():
     cfg = LoadcellFilterConfig(max_outliers=5)
     f = LoadcellFilter(cfg)
     rng = np.random.default_rng(6)
-    noise = lambda: 0.005 * rng.standard_normal()
+
+    def noise():
+        return 0.005 * rng.standard_normal()
+
     for k in range(200):
         f.step(k * DT, 1.0 + noise())
     e = f.step(200 * DT, 3.0)                              # a 2 N spike

@@ -8,8 +8,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from host.control.sma_estimator import SmaEstimatorConfig, SmaTemperatureEstimator
-from host.control.sma_schedule import (BoostHoldSchedule, ConstantCurrentSchedule, SmaPhase,
-                                       SmaScheduleConfig, cooling_time_s)
+from host.control.sma_schedule import (
+    BoostHoldSchedule,
+    ConstantCurrentSchedule,
+    SmaPhase,
+    SmaScheduleConfig,
+    cooling_time_s,
+)
 from models.sma_thermal import SmaThermalParams, steady_temperature_c, step_temperature_c
 
 P = SmaThermalParams()

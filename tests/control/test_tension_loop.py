@@ -36,7 +36,8 @@ def tension_step(t_end=30.0, dt=0.01, nan_burst=None, seed=0):
 
 def test_tension_step_switches_once_at_the_band_and_settles_within_the_noise():
     pid, _, log = tension_step()
-    t = np.array([r[0] for r in log]); y = np.array([r[1] for r in log])
+    t = np.array([r[0] for r in log])
+    y = np.array([r[1] for r in log])
     m = step_metrics(t, y, 3.0, start=0.0, band=0.01, tail_s=5.0)
     assert len(pid.switches) == 1 and abs(pid.switches[0].error) <= 0.2
     assert abs(m.steady_state_error) < NOISE                  # within the load-cell noise

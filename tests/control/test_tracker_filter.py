@@ -80,7 +80,8 @@ def test_marker_averager_gives_the_mean_of_the_last_n_complete_frames():
     for k, fr in enumerate(frames):
         avg.add(fr)
         if k == 3:
-            bad = fr.copy(); bad[0, 0] = np.nan
+            bad = fr.copy()
+            bad[0, 0] = np.nan
             avg.add(bad)                                      # skipped
     assert avg.ready
     np.testing.assert_allclose(avg.mean(), np.full((2, 3), np.mean([2, 3, 4, 5, 6])))

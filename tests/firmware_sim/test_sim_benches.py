@@ -54,7 +54,7 @@ def test_unknown_model_key_names_its_line(tmp_path):
     path, lines = edited(tmp_path, "yang-sma", 'lead_m_per_rev = 0.001', 'lead_m_per_rev = 0.001\nkt_typo = 3.0')
     with pytest.raises(FileError) as err:
         EmbeddedRig(load_bench(path))
-    line = next(i for i, l in enumerate(lines, 1) if l.startswith("kt_typo = 3.0"))
+    line = next(i for i, ln in enumerate(lines, 1) if ln.startswith("kt_typo = 3.0"))
     assert f"yang-sma.toml:{line}:" in str(err.value) and "kt_typo" in str(err.value)
 
 
@@ -62,7 +62,7 @@ def test_out_of_range_plant_value_names_its_line(tmp_path):
     path, lines = edited(tmp_path, "isbister-endoscope", "offset_m = 0.008", "offset_m = -1.0")
     with pytest.raises(FileError) as err:
         EmbeddedRig(load_bench(path))
-    line = next(i for i, l in enumerate(lines, 1) if l.startswith("offset_m = -1.0"))
+    line = next(i for i, ln in enumerate(lines, 1) if ln.startswith("offset_m = -1.0"))
     assert f"isbister-endoscope.toml:{line}:" in str(err.value) and "offset_m" in str(err.value)
 
 

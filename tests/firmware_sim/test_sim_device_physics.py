@@ -79,7 +79,6 @@ def test_regulator_first_order_response_12_bit_setpoint_and_deadband():
         fw = rig.sim.devices["reg1"]
         tau = fw.model.time_constant_s
         rig.command("regulator", 0, pressure_setpoint=100000.0, vent=0)
-        t0 = rig.clock.now()
         rig.run(tau)
         assert fw.pressure_pa == pytest.approx(100000.0 * (1 - math.exp(-1)), rel=0.02)
         rig.run(1.0)

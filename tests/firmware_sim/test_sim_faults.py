@@ -11,7 +11,7 @@ from firmware_sim.faults import FaultPlan
 from firmware_sim.testing import EmbeddedRig
 from protocol.bench_file import load_bench
 from protocol.spec import load_spec
-from protocol.tomlfile import FileError, TomlFile
+from protocol.tomlfile import FileError
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = load_spec()

@@ -182,7 +182,9 @@ def test_rod_driven_plant_tip_load_moves_the_tip_as_the_model_predicts():
         x = tuple(rig.sim.devices[n].x for n in ("rod11", "rod12", "rod13", "rod21", "rod22", "rod23"))
         robot = preset("yang-sma")
         free = solve(robot, RodDrivenInputs(displacements_m=x, lock_friction_n=(0.0, 0.0)))
-        loaded = solve(robot, RodDrivenInputs(displacements_m=x, tip_force_n=(-1.0, 0.0, 0.0), lock_friction_n=(0.0, 0.0)))
+        loaded = solve(
+            robot, RodDrivenInputs(displacements_m=x, tip_force_n=(-1.0, 0.0, 0.0), lock_friction_n=(0.0, 0.0))
+        )
         moved = p.truth()["tip_position"] - before
         assert moved == pytest.approx(loaded.tip_position - free.tip_position, abs=1e-4)
         assert moved[0] < -1e-3

@@ -148,8 +148,10 @@ def test_watchdog_stops_every_sma_and_motor_within_twice_the_timeout_latched_unt
             timeline = [(round(t - t_stop, 3), n, s.get("state"), s.get("fault_code")) for t, n, s in log
                         if t > t_stop - 0.05 and n.startswith(name.split("_")[0]) and not n.endswith("STATUS2")
                         and (n.endswith("HEARTBEAT") or n.endswith("EMCY"))]
-            assert all(v == 0.0 for _, v in after), (f"{name}: {key} not zero within 2 x timeout: "
-                                                     f"{[(round(t - t_stop, 3), v) for t, v in after[:3]]}; {timeline[:6]}")
+            assert all(v == 0.0 for _, v in after), (
+                f"{name}: {key} not zero within 2 x timeout: "
+                f"{[(round(t - t_stop, 3), v) for t, v in after[:3]]}; {timeline[:6]}"
+            )
             hb = latest[f"{'SMA' if d['class'] == 'sma' else 'MOTOR'}{d['node']}_HEARTBEAT"]
             assert hb["state"] == 3 and hb["fault_code"] == 1          # FAULT, WATCHDOG
         # latched: the host comes back and commands again -> still FAULT, still zero

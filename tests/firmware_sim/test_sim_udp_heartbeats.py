@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
-from test_sim_udp_acceptance import test_independent_listener_sees_every_heartbeat_at_its_period_and_decodes_every_frame as check
+from test_sim_udp_acceptance import (
+    test_independent_listener_sees_every_heartbeat_at_its_period_and_decodes_every_frame as check,
+)
 
 pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
 

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import can
 import cantools
-from can.interfaces.udp_multicast import UdpMulticastBus
-import pytest
-
 import hostfake
+import pytest
+from can.interfaces.udp_multicast import UdpMulticastBus
+
 from protocol.spec import DBC_PATH
 
 pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
@@ -57,7 +57,9 @@ def test_stop_confirms_every_device(fake_bus, tmp_path):
         while time.monotonic() < end:
             msg = listener.recv(timeout=0.05)
             if msg is not None and (msg.arbitration_id >> 7) == 7 and (msg.arbitration_id >> 4) & 7:
-                states[msg.arbitration_id] = db.decode_message(msg.arbitration_id, msg.data, decode_choices=True)["state"]
+                states[msg.arbitration_id] = db.decode_message(msg.arbitration_id, msg.data, decode_choices=True)[
+                    "state"
+                ]
     finally:
         listener.shutdown()
     assert r.returncode == 0, r.stderr
@@ -106,6 +108,6 @@ def test_operator_stop_from_a_second_terminal_aborts_a_run(fake_bus, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert runner.returncode == 1 and summary["aborted"] and summary["aborted_step"]["name"] == "heat"
     assert summary["reason"] == "operator stop: NMT STOP from another host"
-    events = [json.loads(l) for l in (out / "events.jsonl").read_text().splitlines()]
+    events = [json.loads(ln) for ln in (out / "events.jsonl").read_text().splitlines()]
     assert any(e["type"] == "foreign_nmt" and e["command"] == "STOP" for e in events)
     assert summary["devices_after_stop"]["sma1"] == "STOPPED"

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from examplerun import run_example
 
 pytest.importorskip("firmware_sim.simulator")
@@ -47,8 +46,9 @@ def test_sma_boost_hold_locks_faster_than_the_safe_constant_current_without_over
     constant current then locks in ~60 s instead of ~148 s of simulated time) and its final cool-down wait
     is dropped; the boost-hold run is the example's own (maximum 100 degC).  The full example's numbers
     are in docs/validation/control.md."""
-    from host.cli.main import main
     from examplerun import ROOT
+
+    from host.cli.main import main
 
     text = (ROOT / "examples" / "sma-lock.toml").read_text()
     text = text.replace('"../benches/yang-sma.toml"', repr(str(ROOT / "benches" / "yang-sma.toml")).replace("'", '"'))
@@ -92,9 +92,10 @@ def test_feedforward_plus_feedback_beats_feedback_alone_on_the_rod_driven_rig(tm
 
 
 def test_track_tip_is_refused_on_a_robot_without_tip_tracking(tmp_path):
+    from examplerun import ROOT
+
     from host.sequence import load_sequence
     from protocol.tomlfile import FileError
-    from examplerun import ROOT
 
     seq = tmp_path / "bad.toml"
     seq.write_text(f'[sequence]\nname = "x"\nbench = "{ROOT / "benches" / "sun-erem.toml"}"\n\n'

@@ -3,7 +3,6 @@ two-stage switching PID; frames.blf decodes and matches the reported count."""
 from __future__ import annotations
 
 import pytest
-
 from examplerun import blf_frame_count, run_example
 
 pytest.importorskip("firmware_sim.simulator")

@@ -67,7 +67,9 @@ def test_frames_blf_decodes_and_matches_reported_count(run_dir):
     n = 0
     names = set()
     for msg in can.BLFReader(str(run_dir / "frames.blf")):
-        names.add(db.decode_message(msg.arbitration_id, msg.data) and db.get_message_by_frame_id(msg.arbitration_id).name)
+        names.add(
+            db.decode_message(msg.arbitration_id, msg.data) and db.get_message_by_frame_id(msg.arbitration_id).name
+        )
         n += 1
     assert n == s["frames"] and s["malformed_frames"] == 0
     assert {"HOST_HEARTBEAT", "HOST_NMT", "SMA0_COMMAND", "SMA0_STATUS", "MOTOR5_COMMAND", "TRACKER0_STATUS"} <= names
@@ -85,7 +87,7 @@ def test_run_directory_files_and_report(run_dir, capsys):
         assert (run_dir / "plots" / name).stat().st_size > 1000
     header = (run_dir / "signals.csv").read_text().splitlines()[0].split(",")
     assert "sma1.temperature[degC]" in header and "rod11.position[m]" in header and "tracker.m0.x[m]" in header
-    events = [json.loads(l) for l in (run_dir / "events.jsonl").read_text().splitlines()]
+    events = [json.loads(ln) for ln in (run_dir / "events.jsonl").read_text().splitlines()]
     kinds = {e["type"] for e in events}
     assert {"run_start", "armed", "step_start", "step_end", "mode_switch", "stiffness", "run_end"} <= kinds
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from examplerun import ROOT, blf_frame_count, run_example
+
 from protocol.bench_file import load_bench
 
 pytest.importorskip("firmware_sim.simulator")

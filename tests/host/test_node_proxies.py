@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import can
+import hostfake
 import pytest
 
-import hostfake
 from host.devices import CommandError, ConfigError
 from host.node import HostNode
 from protocol.bench_file import load_bench
@@ -52,7 +52,9 @@ def test_malformed_frames_counted_and_dropped(rig):
     codec = node.codec
     rogue = open_bus(cfg)
     try:
-        good = codec.encode("sma", "STATUS", 0, current=1.0, duty=0.5, temperature=90.0, enabled=1, overtemp=0, limited=0)
+        good = codec.encode(
+            "sma", "STATUS", 0, current=1.0, duty=0.5, temperature=90.0, enabled=1, overtemp=0, limited=0
+        )
         rogue.send(can.Message(arbitration_id=good.arbitration_id, data=bytes(good.data)[:5], is_extended_id=False))
         rogue.send(can.Message(arbitration_id=0x7F0, data=b"\x00" * 8, is_extended_id=False))
         rogue.send(can.Message(arbitration_id=good.arbitration_id, data=good.data, is_extended_id=True))

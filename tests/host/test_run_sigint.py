@@ -16,9 +16,9 @@ from pathlib import Path
 
 import can
 import cantools
+import hostfake
 import pytest
 
-import hostfake
 from protocol.spec import DBC_PATH
 
 pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
@@ -132,7 +132,7 @@ def test_stop_signal_stops_safely_and_keeps_every_byte(tmp_path, devices, signum
     # files complete up to the stop
     n = sum(1 for _ in can.BLFReader(str(out / "frames.blf")))
     assert n == summary["frames"] > 100
-    events = [json.loads(l) for l in (out / "events.jsonl").read_text().splitlines()]
+    events = [json.loads(ln) for ln in (out / "events.jsonl").read_text().splitlines()]
     assert events[-1]["type"] == "run_end" and events[-1]["aborted"]
     assert any(e["type"] == "safe_stop" and name in e["reason"] for e in events)
     rows = (out / "signals.csv").read_text().splitlines()

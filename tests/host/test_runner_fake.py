@@ -8,9 +8,9 @@ import textwrap
 
 import can
 import cantools
+import hostfake
 import pytest
 
-import hostfake
 from host.node import HostNode
 from host.run import Runner, SimOperator
 from host.rundir import RunDir
@@ -87,7 +87,7 @@ def test_stiffness_per_current_matches_closed_form_and_blf_decodes(tmp_path):
     header = (out / "signals.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "t_s" and "sma1.temperature[degC]" in header and "tracker.m0.x[m]" in header
     assert len((out / "signals.csv").read_text().splitlines()) == s["signals_rows"] + 1
-    events = [json.loads(l) for l in (out / "events.jsonl").read_text().splitlines()]
+    events = [json.loads(ln) for ln in (out / "events.jsonl").read_text().splitlines()]
     assert events[-1]["type"] == "run_end" and any(e["type"] == "stiffness" for e in events)
     assert s["devices_after_stop"] == {name: "STOPPED" for name in fake.devices}
 
@@ -195,7 +195,7 @@ def test_heartbeat_loss_mid_run_aborts_with_the_step(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert not result.ok and s["aborted_step"]["name"] == "wait"
     assert s["reason"].startswith("heartbeat lost: tracker")
-    events = [json.loads(l) for l in (out / "events.jsonl").read_text().splitlines()]
+    events = [json.loads(ln) for ln in (out / "events.jsonl").read_text().splitlines()]
     lost = next(e for e in events if e["type"] == "heartbeat_lost")
     assert 0.98 <= lost["last_frame_t"] <= 1.0                          # the tracker's last frame before t = 1 s
     assert lost["t"] - lost["last_frame_t"] == pytest.approx(0.3, abs=0.011)   # silent for 3 heartbeat periods
@@ -221,7 +221,7 @@ def test_stuck_tension_sensor_holds_the_motor_and_aborts_naming_it(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert not result.ok and s["aborted_step"]["name"] == "pull"
     assert s["reason"].startswith("sensor problem on force11: stuck")
-    events = [json.loads(l) for l in (out / "events.jsonl").read_text().splitlines()]
+    events = [json.loads(ln) for ln in (out / "events.jsonl").read_text().splitlines()]
     flagged = next(e for e in events if e["type"] == "sensor_invalid")
     assert flagged["device"] == "force11" and flagged["status"] == "stuck"
     # the filter needs 8 identical samples (80 ms) to call it stuck; from then on the motor is held

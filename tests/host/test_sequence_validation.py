@@ -5,9 +5,9 @@ from __future__ import annotations
 import textwrap
 
 import can
+import hostfake
 import pytest
 
-import hostfake
 from host.sequence import Ref, load_sequence
 from protocol.tomlfile import FileError
 
@@ -26,7 +26,7 @@ def write(tmp_path, body: str):
 
 
 def line_of(path, needle: str) -> int:
-    return next(i for i, l in enumerate(path.read_text().splitlines(), 1) if needle in l)
+    return next(i for i, ln in enumerate(path.read_text().splitlines(), 1) if needle in ln)
 
 
 def refused(path) -> FileError:

@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from models.cosserat import (Cable, PointLoad, RodLoads, RodProperties, RodSolverOptions, SectionPreload,
-                             solve_rod)
+from models.cosserat import Cable, PointLoad, RodLoads, RodProperties, RodSolverOptions, SectionPreload, solve_rod
 from models.cosserat.bvp_reference import solve_rod_bvp
 
 ANGLES = (0.0, math.pi / 2, math.pi, 3 * math.pi / 2)

@@ -7,10 +7,17 @@ import pytest
 
 from models.erem import kernel as K
 from models.erem.actuator import EremSection
-from models.erem.arm import EremArm, EremInputs, _pack, solve, total_potential_energy
-from models.erem.calibration import (CASE_A_PRESSURES_PA, TABLE4_PRESSURES_PA, TABLE4_SIM_MM, calibrate_case_a,
-                                     calibrate_lock_stiffness, case_a_values, table4_displacements_mm,
-                                     tip_displacement_m)
+from models.erem.arm import EremInputs, _pack, solve, total_potential_energy
+from models.erem.calibration import (
+    CASE_A_PRESSURES_PA,
+    TABLE4_PRESSURES_PA,
+    TABLE4_SIM_MM,
+    calibrate_case_a,
+    calibrate_lock_stiffness,
+    case_a_values,
+    table4_displacements_mm,
+    tip_displacement_m,
+)
 from models.erem.inverse import inverse
 from models.erem.presets import sun_erem, sun_erem_uncalibrated
 
@@ -51,7 +58,10 @@ def test_gradient_is_the_derivative_of_the_energy():
     rng = np.random.default_rng(1)
     U = np.column_stack([rng.uniform(0, 0.1, 10), rng.uniform(-2, 2, 10), rng.uniform(-3, 3, 10)])
     n = 10
-    R = np.empty((n + 1, 3, 3)); p = np.empty((n + 1, 3)); Q = np.empty((n, 3, 3)); g = np.empty((n, 3))
+    R = np.empty((n + 1, 3, 3))
+    p = np.empty((n + 1, 3))
+    Q = np.empty((n, 3, 3))
+    g = np.empty((n, 3))
     K.gradient(U, sc, ep, R, p, Q, g)
     for k, j in [(0, 0), (3, 1), (9, 2), (5, 0), (7, 1)]:
         Up, Um = U.copy(), U.copy()

@@ -5,8 +5,15 @@ import numpy as np
 import pytest
 
 from models.pam.bladder import bladder_force_n, mooney_rivlin_energy_pa, mooney_rivlin_slope_pa
-from models.pam.braid import (NEUTRAL_BRAID_ANGLE_RAD, braid_angle_rad, chou_hannaford_thick_force_n,
-                              diameter_ratio, ideal_force_n, max_contraction, tondu_lopez_force_n)
+from models.pam.braid import (
+    NEUTRAL_BRAID_ANGLE_RAD,
+    braid_angle_rad,
+    chou_hannaford_thick_force_n,
+    diameter_ratio,
+    ideal_force_n,
+    max_contraction,
+    tondu_lopez_force_n,
+)
 from models.pam.correction import FittedCorrection, activation_pressure_pa, correction_force_n, fit_correction
 from models.pam.muscle import PamMuscle, contractile_reference_muscle
 
@@ -77,7 +84,9 @@ def test_mooney_rivlin_v5_values_and_analytic_slope():
         assert mooney_rivlin_slope_pa(1 - xi, TH0, c10, c01) == pytest.approx(slope_kpa * KPA, abs=100)
     for lam in (0.8, 0.95, 1.0, 1.07):
         h = 1e-6
-        fd = (mooney_rivlin_energy_pa(lam + h, TH0, c10, c01) - mooney_rivlin_energy_pa(lam - h, TH0, c10, c01)) / (2 * h)
+        fd = (mooney_rivlin_energy_pa(lam + h, TH0, c10, c01) - mooney_rivlin_energy_pa(lam - h, TH0, c10, c01)) / (
+            2 * h
+        )
         assert mooney_rivlin_slope_pa(lam, TH0, c10, c01) == pytest.approx(fd, rel=1e-6, abs=1e-3)
 
 

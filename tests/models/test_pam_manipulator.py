@@ -5,11 +5,22 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from models.pam.calibration import (FIG16_TIPS_MM, calibrate_fig16, calibrate_fig16_with_gain, fig16_load_reduction,
-                                    fig16_report, fig16_tips_mm)
+from models.pam.calibration import (
+    FIG16_TIPS_MM,
+    calibrate_fig16,
+    calibrate_fig16_with_gain,
+    fig16_load_reduction,
+    fig16_report,
+    fig16_tips_mm,
+)
 from models.pam.inverse import inverse, inverse_for_stiffness
-from models.pam.manipulator import (PamInputs, PamManipulator, bending_angle_rad, muscle_forces_n, solve,
-                                    tip_stiffness_n_per_m)
+from models.pam.manipulator import (
+    PamInputs,
+    bending_angle_rad,
+    muscle_forces_n,
+    solve,
+    tip_stiffness_n_per_m,
+)
 from models.pam.presets import pam_manipulator, pam_manipulator_ei_gain, pam_manipulator_uncalibrated
 
 ROBOT = pam_manipulator()

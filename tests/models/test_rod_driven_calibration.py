@@ -3,8 +3,14 @@ from __future__ import annotations
 
 import pytest
 
-from models.rod_driven.calibration import (MEASURED_1N, MEASURED_3N, PAPER_STIFFNESS_RATIO_3N_2A, calibrate,
-                                           predict, stiffness_ratio)
+from models.rod_driven.calibration import (
+    MEASURED_1N,
+    MEASURED_3N,
+    PAPER_STIFFNESS_RATIO_3N_2A,
+    calibrate,
+    predict,
+    stiffness_ratio,
+)
 from models.rod_driven.presets import CALIBRATED_3N, yang_sma, yang_sma_uncalibrated
 
 

@@ -6,8 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from models.rod_driven import InputError, RodDrivenInputs, RodDrivenRobot, solve
-from models.rod_driven import geometry, kernels
+from models.rod_driven import InputError, RodDrivenInputs, RodDrivenRobot, geometry, kernels, solve
 from models.rod_driven.model import assemble
 
 ROBOT = RodDrivenRobot()
@@ -30,19 +29,19 @@ def _trx(d):
     return T
 
 
-def _paper_segment(theta, phi, l):
+def _paper_segment(theta, phi, seg_len):
     """Eq. (B1) literally: Rot_z(phi) Tr_x(l/theta) Rot_y(theta) Tr_x(-l/theta) Rot_z(-phi)."""
     if theta == 0.0:
         T = np.eye(4)
-        T[2, 3] = l
+        T[2, 3] = seg_len
         return T
-    return _rotz(phi) @ _trx(l / theta) @ _roty(theta) @ _trx(-l / theta) @ _rotz(-phi)
+    return _rotz(phi) @ _trx(seg_len / theta) @ _roty(theta) @ _trx(-seg_len / theta) @ _rotz(-phi)
 
 
 def _closed_form_disks(robot, D_mm):
     """Uniform curvature per module solved from Eq. (14) by hand, then Eq. (3) with Eq. (B1)."""
     w = geometry.rod_angles(robot)
-    r, N, l = robot.rod_radius_m, robot.disks_per_module, robot.segment_length_m
+    r, N, seg_len = robot.rod_radius_m, robot.disks_per_module, robot.segment_length_m
     D = np.asarray(D_mm, float).reshape(robot.modules, 3) * MM
     ab = np.zeros((robot.modules, 2))
     for u in range(robot.modules):
@@ -56,7 +55,7 @@ def _closed_form_disks(robot, D_mm):
         theta = math.hypot(*ab[u])
         phi = math.atan2(ab[u, 1], ab[u, 0])
         for _ in range(N):
-            T = T @ _paper_segment(theta, phi, l)
+            T = T @ _paper_segment(theta, phi, seg_len)
             pts.append(T[:3, 3].copy())
     return np.array(pts)
 
@@ -130,8 +129,12 @@ def test_segment_kinematics_derivatives_match_finite_differences():
         xp[i] += h
         xm[i] -= h
         tmp = np.zeros(2 * S)
-        fp = kernels.load_gradient(xp, 0.04, Fd, Cd, work["P"], work["Rs"], work["DPa"], work["DPb"], work["Wa"], work["Wb"], tmp)
-        fm = kernels.load_gradient(xm, 0.04, Fd, Cd, work["P"], work["Rs"], work["DPa"], work["DPb"], work["Wa"], work["Wb"], tmp)
+        fp = kernels.load_gradient(
+            xp, 0.04, Fd, Cd, work["P"], work["Rs"], work["DPa"], work["DPb"], work["Wa"], work["Wb"], tmp
+        )
+        fm = kernels.load_gradient(
+            xm, 0.04, Fd, Cd, work["P"], work["Rs"], work["DPa"], work["DPb"], work["Wa"], work["Wb"], tmp
+        )
         assert g[i] == pytest.approx((fp - fm) / (2 * h), rel=1e-6, abs=1e-9)
     assert np.isfinite(pot)
 

@@ -6,8 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from models.rod_driven import RodDrivenInputs, RodDrivenRobot, solve
-from models.rod_driven import sma_lock
+from models.rod_driven import RodDrivenInputs, RodDrivenRobot, sma_lock, solve
 from models.rod_driven.calibration import with_params
 from models.rod_driven.params import citations
 from models.rod_driven.presets import PRESETS, preset, preset_sources

@@ -82,15 +82,19 @@ def test_rod_force_multipliers_are_the_energy_derivative_along_the_displacement(
 
     def energy(D):
         sol = solve(r, RodDrivenInputs(displacements_m=tuple(D), tip_force_n=(-0.5, 0, 0)))
-        from models.rod_driven.solver import _problem, _evaluate, lock_levels
+        from models.rod_driven.solver import _evaluate, _problem, lock_levels
         f, t = lock_levels(r, RodDrivenInputs())
         pb = _problem(r, RodDrivenInputs(displacements_m=tuple(D), tip_force_n=(-0.5, 0, 0)), f, t,
                       np.ascontiguousarray(D.reshape(2, 3)[:, :2].reshape(-1)), np.zeros(assemble(r).Smat.shape[0]))
         return _evaluate(pb, sol.state, False)[2], sol
 
     h = 1e-6
-    dp = base.copy(); dp[0] += h; dp[2] -= h
-    dm = base.copy(); dm[0] -= h; dm[2] += h
+    dp = base.copy()
+    dp[0] += h
+    dp[2] -= h
+    dm = base.copy()
+    dm[0] -= h
+    dm[2] += h
     Ep, _ = energy(dp)
     Em, _ = energy(dm)
     _, sol = energy(base)
@@ -161,8 +165,15 @@ def test_random_inputs_all_converge():
         d = rng.uniform(-15e-3, 15e-3, size=4)
         D = (d[0], d[1], -d[0] - d[1], d[2], d[3], -d[2] - d[3])
         F = tuple(rng.uniform(-3, 3, size=3) * [1, 1, 0.3])
-        sol = solve(r, RodDrivenInputs(displacements_m=D, tip_force_n=F, sma_current_a=float(rng.choice([0, 0.5, 1, 2])),
-                                       gravity=bool(rng.integers(0, 2))))
+        sol = solve(
+            r,
+            RodDrivenInputs(
+                displacements_m=D,
+                tip_force_n=F,
+                sma_current_a=float(rng.choice([0, 0.5, 1, 2])),
+                gravity=bool(rng.integers(0, 2)),
+            ),
+        )
         assert sol.converged, (D, F, sol.message)
         assert sol.residual <= sol.tolerance
 

@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 
 from models.cosserat import RodProperties
-from models.tendon import (TendonRoute, WarmTendonSolver, base_to_paper, inverse_tensions, preset,
-                           solve_tendon)
-from models.tendon import paper002
+from models.tendon import TendonRoute, WarmTendonSolver, base_to_paper, inverse_tensions, paper002, preset, solve_tendon
 
 
 def weightless(robot):

@@ -6,9 +6,17 @@ import math
 import numpy as np
 import pytest
 
-from models.tendon import (base_to_paper, calibrate_youngs_modulus, inverse_tensions, paper_to_base, preset,
-                           solve_tendon, tip_moment, youngs_modulus_of)
-from models.tendon import paper002
+from models.tendon import (
+    base_to_paper,
+    calibrate_youngs_modulus,
+    inverse_tensions,
+    paper002,
+    paper_to_base,
+    preset,
+    solve_tendon,
+    tip_moment,
+    youngs_modulus_of,
+)
 
 
 @pytest.fixture(scope="module")

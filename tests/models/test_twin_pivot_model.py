@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from models.twin_pivot import InputError, TwinPivotInputs, TwinPivotRobot, inverse, solve
-from models.twin_pivot import kernels
+from models.twin_pivot import InputError, TwinPivotInputs, TwinPivotRobot, inverse, kernels, solve
 from models.twin_pivot.presets import preset, preset_sources
 from models.twin_pivot.solver import assemble
 
@@ -120,7 +119,9 @@ def test_v5_coulomb_loss_falls_toward_the_tip_and_follows_the_law():
 def _ramp(robot, tensions, friction="adaptive"):
     prev, tips = None, []
     for t in tensions:
-        sol = solve(robot, TwinPivotInputs(tensions_n=(t, 0, 0, 0, 0, 0), gravity=False, friction=friction, previous=prev))
+        sol = solve(
+            robot, TwinPivotInputs(tensions_n=(t, 0, 0, 0, 0, 0), gravity=False, friction=friction, previous=prev)
+        )
         assert sol.converged, sol.message
         tips.append(sol.tip[1])
         prev = sol
@@ -144,12 +145,16 @@ def test_v6_friction_produces_hysteresis_between_loading_and_unloading():
 def test_reversal_sticks_before_it_slides_back():
     up = np.linspace(0, 15, 16)
     tips, prev = _ramp(ROBOT, up)
-    back = solve(ROBOT, TwinPivotInputs(tensions_n=(14.0, 0, 0, 0, 0, 0), gravity=False, friction="adaptive", previous=prev))
+    back = solve(
+        ROBOT, TwinPivotInputs(tensions_n=(14.0, 0, 0, 0, 0, 0), gravity=False, friction="adaptive", previous=prev)
+    )
     assert back.converged and "stick" in back.message
     slide = solve(ROBOT, TwinPivotInputs(tensions_n=(14.0, 0, 0, 0, 0, 0), gravity=False, friction="unloading"))
     # the stuck state keeps the cable length of the 15 N state; it lies between the loading branch and
     # the fully slid unloading branch at 14 N
-    np.testing.assert_allclose(back.internal["distal_length_m"][0, 0], prev.internal["distal_length_m"][0, 0], atol=1e-9)
+    np.testing.assert_allclose(
+        back.internal["distal_length_m"][0, 0], prev.internal["distal_length_m"][0, 0], atol=1e-9
+    )
     assert tips[14] < back.tip[1] < slide.tip[1]
 
 
@@ -181,7 +186,7 @@ def _potential(robot, beta, tensions, payload=0.0, span_len=None):
     """
     sol_like = solve(robot, TwinPivotInputs(tensions_n=tensions, gravity=True, friction="none", payload_kg=payload),
                      guess=beta, max_iter=0)
-    P, R = sol_like.shape, None
+    P = sol_like.shape
     asm = assemble(robot)
     g = robot.gravity_m_s2 * np.asarray(robot.gravity_direction)
     U = 0.5 * robot.joint_stiffness_nm_rad * np.sum(beta ** 2)

@@ -35,7 +35,13 @@ def parse(text):
 def test_good_bench_parses_with_spec_defaults():
     b = parse(GOOD)
     m = b.device("rod11")
-    assert (m.device_class, m.node, m.role, m.status_period_s, m.watchdog_timeout_s) == ("motor", 0, "rod:1:1", 0.01, 0.1)
+    assert (m.device_class, m.node, m.role, m.status_period_s, m.watchdog_timeout_s) == (
+        "motor",
+        0,
+        "rod:1:1",
+        0.01,
+        0.1,
+    )
     assert m.params == {"max_velocity": 0.01}
     assert b.by_role("rod:1:1") is m and b.device("sma1").watchdog_timeout_s == 0.2
 

@@ -40,6 +40,6 @@ def test_monitor_plain_prints_decoded_frames_and_counts_malformed():
         bus.shutdown()
     out, err = mon.communicate(timeout=30)
     assert mon.returncode == 0, err
-    lines = [l for l in out.splitlines() if "SMA4_STATUS" in l]
+    lines = [ln for ln in out.splitlines() if "SMA4_STATUS" in ln]
     assert len(lines) == 5 and "current=0.4 A" in lines[-1]
     assert "5 frames, 1 malformed" in err

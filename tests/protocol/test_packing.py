@@ -70,7 +70,9 @@ def test_decode_gives_cantools_values_types_and_order(seed):
             try:
                 want = message.decode(data, decode_choices=False, scaling=True)
             except Exception:
-                with pytest.raises(ValueError, match="multiplexer"):          # an undefined multiplexer value: the codec reports it
+                with pytest.raises(
+                    ValueError, match="multiplexer"
+                ):  # an undefined multiplexer value: the codec reports it
                     packer.decode(data)
                 continue
             got = packer.decode(data)

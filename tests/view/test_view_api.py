@@ -13,7 +13,6 @@ import urllib.request
 import uuid
 
 import pytest
-
 from witness import HERE, Witness
 
 pytestmark = pytest.mark.realtime   # wall clock, threads and real sockets: run serially (see pyproject)

@@ -14,7 +14,6 @@ import uuid
 
 import can
 import pytest
-
 from cdp import Browser, BrowserUnavailable
 from witness import HERE, EmbeddedRun, Witness, plain_db
 

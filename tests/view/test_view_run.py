@@ -19,7 +19,6 @@ import urllib.error
 import urllib.request
 
 import pytest
-
 from witness import HERE
 
 pytestmark = pytest.mark.realtime   # wall clock (paced run), real sockets: run serially (see pyproject)
