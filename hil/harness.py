@@ -7,8 +7,9 @@
 
 Links: ``udp_multicast`` (an interface-local ``ff11::/16`` group unique per link, random port),
 ``slcan`` (a :class:`protocol.pty_pair.PtyPair`: the simulator on one end, the host on the other; no third
-party can listen on a serial line), ``socketcan`` (``vcan0``; :func:`require_socketcan` raises :class:`LinkUnavailable` with the
-kernel's reason where there is none: the HIL tests skip on it).  Every wait here has a timeout.
+party can listen on a serial line), ``socketcan`` (``vcan0``; :func:`require_socketcan` raises
+:class:`LinkUnavailable` with the kernel's reason where there is none: the HIL tests skip on it).
+Every wait here has a timeout.
 """
 from __future__ import annotations
 
@@ -18,8 +19,16 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from firmware_sim.process import (READY_TIMEOUT_S, ROOT, STOP_TIMEOUT_S, HarnessError, ManagedProcess,
-                                  child_env, is_ready_line, vsbench_argv)
+from firmware_sim.process import (
+    READY_TIMEOUT_S,
+    ROOT,
+    STOP_TIMEOUT_S,
+    HarnessError,
+    ManagedProcess,
+    child_env,
+    is_ready_line,
+    vsbench_argv,
+)
 from firmware_sim.process import SimProcess as _SimProcess
 from protocol.transport import BusConfig, check_local_group, socketcan_available
 
@@ -147,9 +156,24 @@ class FuzzProcess(ManagedProcess):
 
     def __init__(self, link: Link, *, count: int, rate_hz: float = 5000.0, burst: int = 50, seed: int = 0,
                  targets: list[tuple[str, int]] = (), max_duration_s: float = 10.0, start_delay_s: float = 0.2) -> None:
-        argv = [sys.executable, "-m", "hil.fuzz", *link.cli_args("host"), "--count", str(count), "--rate", f"{rate_hz:g}",
-                "--burst", str(burst), "--seed", str(seed), "--max-duration", f"{max_duration_s:g}",
-                "--start-delay", f"{start_delay_s:g}"]
+        argv = [
+            sys.executable,
+            "-m",
+            "hil.fuzz",
+            *link.cli_args("host"),
+            "--count",
+            str(count),
+            "--rate",
+            f"{rate_hz:g}",
+            "--burst",
+            str(burst),
+            "--seed",
+            str(seed),
+            "--max-duration",
+            f"{max_duration_s:g}",
+            "--start-delay",
+            f"{start_delay_s:g}",
+        ]
         for cls, node in targets:
             argv += ["--target", f"{cls}:{node}"]
         super().__init__(argv, name="fuzz")

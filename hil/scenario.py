@@ -143,9 +143,24 @@ def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: 
     events_path = out / "events.jsonl"
     events = [json.loads(line) for line in events_path.read_text().splitlines() if line.strip()] \
         if events_path.exists() else []
-    return ScenarioRun(rc, out, bench_path, summary, events, host.text("stderr"), host.text("stdout"),
-                       sim.text("stderr"), sim_stats(sim.text("stderr")), started, ended, sim.ready_wall, log_path, extra,
-                       watch.drops[0], watch.drops[1])
+    return ScenarioRun(
+        rc,
+        out,
+        bench_path,
+        summary,
+        events,
+        host.text("stderr"),
+        host.text("stdout"),
+        sim.text("stderr"),
+        sim_stats(sim.text("stderr")),
+        started,
+        ended,
+        sim.ready_wall,
+        log_path,
+        extra,
+        watch.drops[0],
+        watch.drops[1],
+    )
 
 
 class _DropWatch:

@@ -17,8 +17,8 @@ from hil.conftest import need_bench, need_runner, need_simulator
 from hil.fuzz import MAX_RATE_HZ, BadFrameGenerator, send_paced
 from hil.harness import FuzzProcess, SimProcess
 from hil.spinner import NodeSpinner
-from hil.udp_drops import process_socket_drops, socket_drops
 from hil.test_harness import TINY_BENCH
+from hil.udp_drops import process_socket_drops, socket_drops
 from protocol.bench_file import parse_bench
 from protocol.clock import RealClock, SimClock
 from protocol.codec import get_codec
@@ -197,7 +197,9 @@ def test_firmware_in_process_counts_every_bad_frame_and_acts_on_none(virtual_cha
             pass
         before = {name: _outputs(fw) for name, fw in sim.devices.items()}
         tip_before = sim.plant.truth()["tip_position"].copy()
-        frames = BadFrameGenerator(seed=3, targets=[(d.device_class, d.node) for d in bench.devices]).frames(FUZZ_FRAMES)
+        frames = BadFrameGenerator(seed=3, targets=[(d.device_class, d.node) for d in bench.devices]).frames(
+            FUZZ_FRAMES
+        )
         advance(1.2, frames)          # 4,000 frames in 0.8 s of simulated time: 5,000 frames/s
         advance(1.4)
         assert sim.rx_malformed == len(frames), "a bad frame was not counted"
@@ -246,10 +248,9 @@ def test_firmware_process_counts_every_bad_frame_and_nothing_actuates(udp_link, 
     4,000 bad frames at 5,000 frames/s.  The simulator keeps running; it counts every frame that reached
     its socket (its stop line) and the kernel counts the rest (drops); no device changes state, no motor
     moves, no SMA current flows, as the independent listener sees it."""
+    from hil.scenario import make_bench
     from host.node import HostNode
     from protocol.bench_file import load_bench
-
-    from hil.scenario import make_bench
 
     src = sim_bench_path()
     # watchdog 2 s: the subject is fuzzing, not a host heartbeat thread starved of CPU on a loaded machine (the
@@ -283,7 +284,7 @@ def test_firmware_process_counts_every_bad_frame_and_nothing_actuates(udp_link, 
         rc = sim.stop()
     assert rc == 0, sim.tail()
     assert report["sent"] == FUZZ_FRAMES
-    line = next(l for l in sim.lines() if "stopped after" in l)
+    line = next(ln for ln in sim.lines() if "stopped after" in ln)
     malformed = int(re.search(r"(\d+) malformed received", line).group(1))
     assert sim_drops is not None
     # counted by the simulator or dropped by the kernel (whose count also holds the simulator's own echoes)

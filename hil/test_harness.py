@@ -59,7 +59,7 @@ def test_process_that_ignores_sigterm_is_killed_and_reaped_within_the_bound():
     script = ("import signal, sys, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); "
               "print('sim ready', file=sys.stderr, flush=True); time.sleep(60)")
     p = ManagedProcess([sys.executable, "-c", script], name="stubborn")
-    p.wait_for_line(lambda l: "ready" in l, timeout_s=10)
+    p.wait_for_line(lambda ln: "ready" in ln, timeout_s=10)
     t0 = time.monotonic()
     rc = p.stop(timeout_s=0.5)
     assert time.monotonic() - t0 < 3.0
@@ -70,7 +70,7 @@ def test_process_dying_before_ready_reports_its_exit_code_and_stderr():
     p = ManagedProcess([sys.executable, "-c", "import sys; print('bad bench: x.toml:3', file=sys.stderr); sys.exit(2)"],
                        name="dies")
     with pytest.raises(HarnessError, match=r"exited with code 2(.|\n)*x\.toml:3"):
-        p.wait_for_line(lambda l: "ready" in l, timeout_s=10)
+        p.wait_for_line(lambda ln: "ready" in ln, timeout_s=10)
     p.stop()
 
 
@@ -78,7 +78,7 @@ def test_waiting_for_a_ready_line_times_out():
     p = ManagedProcess([sys.executable, "-c", "import time; time.sleep(30)"], name="mute")
     t0 = time.monotonic()
     with pytest.raises(HarnessError, match="no ready line within 0.5 s"):
-        p.wait_for_line(lambda l: "ready" in l, timeout_s=0.5)
+        p.wait_for_line(lambda ln: "ready" in ln, timeout_s=0.5)
     assert time.monotonic() - t0 < 2.0
     p.stop()
 
@@ -145,8 +145,13 @@ def test_vcan_link_skips_with_the_kernel_reason_or_carries_frames():
 def test_bench_variant_round_trips_and_applies_faults_and_overrides(tmp_path):
     src = tmp_path / "tiny.toml"
     src.write_text(TINY_BENCH)
-    dst = write_variant(src, tmp_path / "v.toml", faults={"drop_rate": 0.05, "reboot": [{"device": "motor0", "at_s": 1.5}]},
-                        device_overrides={"status_period_s": 0.005}, only_devices=["motor0"])
+    dst = write_variant(
+        src,
+        tmp_path / "v.toml",
+        faults={"drop_rate": 0.05, "reboot": [{"device": "motor0", "at_s": 1.5}]},
+        device_overrides={"status_period_s": 0.005},
+        only_devices=["motor0"],
+    )
     data = tomllib.loads(dst.read_text())
     assert data["faults"] == {"drop_rate": 0.05, "reboot": [{"device": "motor0", "at_s": 1.5}]}
     assert [d["name"] for d in data["devices"]] == ["motor0"]

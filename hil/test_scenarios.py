@@ -361,7 +361,9 @@ def test_sma_over_temperature_latches_current_off_and_the_run_aborts(udp_link, l
             mine = [r for r in emcy if r.name == f"SMA{d.node}_EMCY"]
             t_fault = mine[0].t if mine else first
             after = listener.records(f"SMA{d.node}_STATUS", since=t_fault + 0.001)
-            assert after and all(r.signals["current"] == 0.0 for r in after), f"{d.name}: current after over-temperature"
+            assert after and all(r.signals["current"] == 0.0 for r in after), (
+                f"{d.name}: current after over-temperature"
+            )
         assert mine[0].signals["value"] > limit_c
 
 
@@ -415,9 +417,15 @@ def test_bus_silence_is_detected_within_three_heartbeat_periods_and_the_run_abor
                                                                                           tmp_path):
     bench = ready("yang-sma")
     b = load_bench(bench)
-    run = run_scenario(SEQUENCES / "yang-sma-long-hold.toml", bench, udp_link, tmp_path, per_device=relaxed(bench),
-                       faults=host_start_faults(silence=[{"start_s": FAULT_AFTER_START_S, "end_s": FAULT_AFTER_START_S + 1.5}]),
-                       linger_s=2.0)
+    run = run_scenario(
+        SEQUENCES / "yang-sma-long-hold.toml",
+        bench,
+        udp_link,
+        tmp_path,
+        per_device=relaxed(bench),
+        faults=host_start_faults(silence=[{"start_s": FAULT_AFTER_START_S, "end_s": FAULT_AFTER_START_S + 1.5}]),
+        linger_s=2.0,
+    )
     with run.unless_frames_were_dropped():
         assert_fault_came_mid_run(run, listener)
         assert run.rc == 1, run.describe()
@@ -434,7 +442,9 @@ def test_bus_silence_is_detected_within_three_heartbeat_periods_and_the_run_abor
         assert stop.t - t_quiet <= limit + 0.05, f"silence detected after {stop.t - t_quiet:.3f} s (limit {limit} s)"
         # when the devices talk again, they are in a safe state (the STOP reached them during the silence)
         back = [r for r in device_records(listener, since=t_back) if r.name.endswith("_HEARTBEAT")]
-        assert back and all(r.signals["state"] in (codec.spec.states["STOPPED"], codec.spec.states["FAULT"]) for r in back)
+        assert back and all(
+            r.signals["state"] in (codec.spec.states["STOPPED"], codec.spec.states["FAULT"]) for r in back
+        )
         assert_safe_after(listener, b, t_back, "after the silence")
 
 

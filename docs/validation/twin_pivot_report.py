@@ -140,23 +140,36 @@ def main() -> None:
     w("- gravity of every component: discs (centre), rods (arc centroid), cable spans (rho l at both holes = "
       "chord midpoint), cable-locking devices (termination hole); payload at the tip disc; F_EX/M_EX on any disc.")
     w("- G9 no loss between sensor and first disc; G10 damped Newton, forward-difference Jacobian, warm start.\n")
-    w("Limits: 'unloading' applied to high tensions without a loading history can have no equilibrium near the "
-      "start (friction amplifies the tension toward the tip, here about 2x over 20 discs, and the bend feeds "
-      "back); such solves stop with 'line search failed: no descent' and converged = false. In a random sweep "
-      f"of {SWEEP_CASES} cold solves (seed {SWEEP_SEED}; each tension 0-25 N, payload 0-0.1 kg, gravity on/off, "
-      "mode drawn from none/loading/unloading; `convergence_sweep` in `docs/validation/twin_pivot_report.py`) the non-converged cases were: "
-      + ", ".join(f"{m} {sweep['failed'][m]} of {sweep['cases'][m]}" for m in SWEEP_MODES) + ".\n")
+    w(
+        "Limits: 'unloading' applied to high tensions without a loading history can have no equilibrium near the "
+        "start (friction amplifies the tension toward the tip, here about 2x over 20 discs, and the bend feeds "
+        "back); such solves stop with 'line search failed: no descent' and converged = false. In a random sweep "
+        f"of {SWEEP_CASES} cold solves (seed {SWEEP_SEED}; each tension 0-25 N, payload 0-0.1 kg, gravity on/off, "
+        "mode drawn from none/loading/unloading; `convergence_sweep` in `docs/validation/twin_pivot_report.py`) "
+        "the non-converged cases were: "
+        + ", ".join(f"{m} {sweep['failed'][m]} of {sweep['cases'][m]}" for m in SWEEP_MODES)
+        + ".\n"
+    )
     w("## Self-consistency checks (tests/models/test_twin_pivot_model.py)\n")
     w("| case | check | result |")
     w("|---|---|---|")
-    w(f"| V1 | straight rest state, equal tensions keep it straight | beta = 0 exactly |")
-    w(f"| V2/closed form | frictionless, gravity-free, one cable at 12 N: bent joints uniform and equal to the 1-D root of k b + F dl/db = 0 | max error {cc_err:.1e} rad; disc centres on one circle |")
+    w("| V1 | straight rest state, equal tensions keep it straight | beta = 0 exactly |")
+    w(
+        "| V2/closed form | frictionless, gravity-free, one cable at 12 N: bent joints uniform and equal to the "
+        f"1-D root of k b + F dl/db = 0 | max error {cc_err:.1e} rad; disc centres on one circle |"
+    )
     w("| V3 | span length = 2 (L/b + y) sin(b/2) | rel. 1e-12 |")
     w("| V4 | frictionless: tension uniform along the cable | rel. 1e-14 |")
-    w("| V5 | loading: tension falls toward the tip, obeys F_out = F_in - mu(theta) N, ~ capstan exp(-mu theta) | 1e-9 / 2e-3 |")
+    w(
+        "| V5 | loading: tension falls toward the tip, obeys F_out = F_in - mu(theta) N, ~ capstan exp(-mu theta) "
+        "| 1e-9 / 2e-3 |"
+    )
     w("| V6 | ramp up/down (adaptive): loop, width -> 0 as mu -> 0; stick at reversal | widths below |")
     w("| V7 | rod centroid = arc centroid, series/exact forms continuous | rel. 1e-6 |")
-    w("| V8/V11 | residual = gradient of (bending + F x cable length - weights . positions), gravity, payload, cables | rel. 1e-5 |")
+    w(
+        "| V8/V11 | residual = gradient of (bending + F x cable length - weights . positions), gravity, payload, "
+        "cables | rel. 1e-5 |"
+    )
     w("| V9 | payload adds m g x lever to joint 1; stiff limit beta -> 0 | rel. 2e-3 |")
     w("")
     w("Hysteresis loop width (max unloading - loading tip y, 0-15-0 N on cable 1, gravity off): " +

@@ -17,11 +17,20 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from models.rod_driven import RodDrivenInputs, solve  # noqa: E402
-from models.rod_driven.calibration import (MEASURED_1N, MEASURED_3N, calibrate, predict,  # noqa: E402
-                                           stiffness_ratio, tip_deflection_m)
+from models.rod_driven import (  # noqa: E402
+    RodDrivenInputs,
+    sma_lock,
+    solve,
+)
+from models.rod_driven.calibration import (  # noqa: E402
+    MEASURED_1N,
+    MEASURED_3N,
+    calibrate,
+    predict,
+    stiffness_ratio,
+    tip_deflection_m,
+)
 from models.rod_driven.presets import preset, preset_sources, yang_sma_uncalibrated  # noqa: E402
-from models.rod_driven import sma_lock  # noqa: E402
 
 OUT = ROOT / "docs" / "validation"
 L_MM = 880.0
@@ -61,13 +70,16 @@ def write_bounds_sensitivity(w) -> None:
     fitted = calibrate(yang_sma_uncalibrated(), MEASURED_3N, stage2_params=wide)
     pred = predict(fitted.robot, MEASURED_1N)
     errs = " / ".join(f"{100 * (pred[k] - MEASURED_1N[k]) / MEASURED_1N[k]:+.1f}" for k in MEASURED_1N)
-    w("Stage 2 fits four unknowns to three heated points, so exact fits form a curve and the bounds pick the "
-      "point on it. With the bounds widened (A_s >= -400 degC, eps <= 20 mm) the fit ends inside them, at "
-      f"A_s = {fitted.values['sma_austenite_start_c']:.1f} degC and eps = {1e3 * fitted.values['friction_smoothing_m']:.2f} mm, "
-      f"and reproduces the 3 N series exactly as well; its 1 N prediction at 0 / 0.5 / 1 / 2 A is {errs} %, "
-      "so the 2 A point then misses the 15 % bound. The preset keeps eps <= 3 mm, the widest pre-sliding "
-      "we accept as clamp compliance rather than slip. One more heated point at 3 N (another current) would "
-      "make the fit determined.\n")
+    w(
+        "Stage 2 fits four unknowns to three heated points, so exact fits form a curve and the bounds pick the "
+        "point on it. With the bounds widened (A_s >= -400 degC, eps <= 20 mm) the fit ends inside them, at "
+        f"A_s = {fitted.values['sma_austenite_start_c']:.1f} degC and "
+        f"eps = {1e3 * fitted.values['friction_smoothing_m']:.2f} mm, "
+        f"and reproduces the 3 N series exactly as well; its 1 N prediction at 0 / 0.5 / 1 / 2 A is {errs} %, "
+        "so the 2 A point then misses the 15 % bound. The preset keeps eps <= 3 mm, the widest pre-sliding "
+        "we accept as clamp compliance rather than slip. One more heated point at 3 N (another current) would "
+        "make the fit determined.\n"
+    )
 
 
 def write_conf13_argument(w, robot) -> None:
@@ -93,14 +105,17 @@ def write_conf13_argument(w, robot) -> None:
       "rod masses) is 3-fold symmetric, so the three differ only through the direction of gravity relative to "
       f"the bend. Check: Conf 1.3 with gravity rotated by 240 deg equals Conf 1.2 rotated, max difference "
       f"{sym:.1e} m (`tests/models/test_rod_driven_table3.py`).")
-    w("2. **Gravity is nearly linear here, and has no y component.** The paper's own planar rows show it: "
-      "relative to the weightless arc (+-174.27 mm), gravity shifts the tip x by "
-      f"{TABLE3['1.1'][1][0] - arcs['1.1'][0]:+.1f} / {TABLE3['1.2'][1][0] - arcs['1.2'][0]:+.1f} mm "
-      f"(measured, Conf 1.1 / 1.2) and {TABLE3['1.1'][2][0] - arcs['1.1'][0]:+.1f} / "
-      f"{TABLE3['1.2'][2][0] - arcs['1.2'][0]:+.1f} mm (paper's simulation): about the same whether the arm "
-      "bends with or against gravity. Ours: "
-      f"{tips['1.2'][0] - arcs['1.2'][0]:+.1f} mm for Conf 1.2, and for Conf 1.3 "
-      f"{tips['1.3'][0] - arcs['1.3'][0]:+.1f} mm in x but only {abs(tips['1.3'][1]) - abs(arcs['1.3'][1]):+.2f} mm in |y|.")
+    w(
+        "2. **Gravity is nearly linear here, and has no y component.** The paper's own planar rows show it: "
+        "relative to the weightless arc (+-174.27 mm), gravity shifts the tip x by "
+        f"{TABLE3['1.1'][1][0] - arcs['1.1'][0]:+.1f} / {TABLE3['1.2'][1][0] - arcs['1.2'][0]:+.1f} mm "
+        f"(measured, Conf 1.1 / 1.2) and {TABLE3['1.1'][2][0] - arcs['1.1'][0]:+.1f} / "
+        f"{TABLE3['1.2'][2][0] - arcs['1.2'][0]:+.1f} mm (paper's simulation): about the same whether the arm "
+        "bends with or against gravity. Ours: "
+        f"{tips['1.2'][0] - arcs['1.2'][0]:+.1f} mm for Conf 1.2, and for Conf 1.3 "
+        f"{tips['1.3'][0] - arcs['1.3'][0]:+.1f} mm in x but only "
+        f"{abs(tips['1.3'][1]) - abs(arcs['1.3'][1]):+.2f} mm in |y|."
+    )
     pred_meas = (arcs["1.3"][0] + TABLE3["1.2"][1][0] - arcs["1.2"][0], abs(arcs["1.3"][1]))
     pred_sim = (arcs["1.3"][0] + TABLE3["1.2"][2][0] - arcs["1.2"][0], abs(arcs["1.3"][1]))
     w("3. **So the paper's numbers contradict each other.** Superposing the paper's own Conf 1.2 gravity shift on "
@@ -111,7 +126,7 @@ def write_conf13_argument(w, robot) -> None:
       "frame or scale, a D vector other than the one printed).\n")
 
 
-FITTED_OR_PREDICTED = '''## Fitted or predicted (every number compared with paper 000 on this page and in sma-thermal.md)
+FITTED_OR_PREDICTED = """## Fitted or predicted (every number compared with paper 000 on this page and in sma-thermal.md)
 
 | result | compared with | data it was fitted to | status |
 |---|---|---|---|
@@ -123,7 +138,7 @@ FITTED_OR_PREDICTED = '''## Fitted or predicted (every number compared with pape
 | 2 A heating 1.50 s to 80 degC; cooling 25.5 s to unlock | §5.5 text (1-2 s, 22-29 s) | these two times (`models.sma_thermal_fit`) | **fitted** (in-sample), sma-thermal.md |
 | friction at 90 % within 0.75 s at 2 A | §5.5 "significant increase in 5-6 s" | - | predicted; consistent only with "within" |
 | simulated stiffness of `examples/yang-sma-stiffening.toml` (Conf 1.1) | the statics model (no paper data at Conf 1.1) | - | a model-against-model check, not a paper comparison |
-'''
+"""  # noqa: E501 (markdown table rows must stay on one line each)
 """Every paper comparison of this page and of sma-thermal.md, marked fitted or predicted (hand-kept: the numbers
 in the rows are the ones this script prints below)."""
 
@@ -188,29 +203,38 @@ def main() -> None:
       "(preset `yang-sma`: Table 2 values plus the calibration below).\n")
     w(FITTED_OR_PREDICTED)
     w("## Model in one paragraph\n")
-    w("22 constant-curvature segments (11 disks x 2 modules), state (theta cos phi, theta sin phi) per segment; the "
-      "geometric constraint Eq. (14) is linear in it and the equivalent rod forces tau_{u,1}, tau_{u,2} (Eq. 9) are its "
-      "Lagrange multipliers; Eq. (6) is checked on input (a = b = -1). Potential: backbone and rod bending "
-      "(kappa_rod = theta/(l + eta), all rods u >= m bend), gravity of disks and of segment backbone + rods at "
-      "mid-segment along -x, point forces/couples on any disk, SMA springs (Eqs. 15-20) and the friction lock "
-      "(Eq. 21) as the potential f |D - D_lock| with |.| regularised as sqrt(d^2 + eps^2) - eps (smooth; its slope "
-      "d/sqrt(d^2+eps^2) is the sign, eps doubles as the clamp's pre-sliding width). D_lock is the sliding in the "
-      "configuration reached before the load (the paper's procedure: configure, heat, then load). Lock chain: "
-      "I -> T (Eq. 19, `models.sma_thermal`) -> austenite fraction (cosine ramp A_s..A_f = 80 degC) -> "
-      "G_T(T) -> F = (G_T(T) - G_T(T0)) d/(8k^3N) * extension (Eq. 17) -> f = 2 mu cos(alpha) (l1/l2) F (Eq. 22). "
-      "Damped Newton on the 48-equation KKT system, analytic gradient, Hessian analytic for bending/friction and "
-      "a forward difference of the analytic load gradient for gravity/loads/SMA.\n")
+    w(
+        "22 constant-curvature segments (11 disks x 2 modules), state (theta cos phi, theta sin phi) per segment; the "
+        "geometric constraint Eq. (14) is linear in it and the equivalent rod forces tau_{u,1}, tau_{u,2} (Eq. 9) "
+        "are its "
+        "Lagrange multipliers; Eq. (6) is checked on input (a = b = -1). Potential: backbone and rod bending "
+        "(kappa_rod = theta/(l + eta), all rods u >= m bend), gravity of disks and of segment backbone + rods at "
+        "mid-segment along -x, point forces/couples on any disk, SMA springs (Eqs. 15-20) and the friction lock "
+        "(Eq. 21) as the potential f |D - D_lock| with |.| regularised as sqrt(d^2 + eps^2) - eps (smooth; its slope "
+        "d/sqrt(d^2+eps^2) is the sign, eps doubles as the clamp's pre-sliding width). D_lock is the sliding in the "
+        "configuration reached before the load (the paper's procedure: configure, heat, then load). Lock chain: "
+        "I -> T (Eq. 19, `models.sma_thermal`) -> austenite fraction (cosine ramp A_s..A_f = 80 degC) -> "
+        "G_T(T) -> F = (G_T(T) - G_T(T0)) d/(8k^3N) * extension (Eq. 17) -> f = 2 mu cos(alpha) (l1/l2) F (Eq. 22). "
+        "Damped Newton on the 48-equation KKT system, analytic gradient, Hessian analytic for bending/friction and "
+        "a forward difference of the analytic load gradient for gravity/loads/SMA.\n"
+    )
     w("Conventions: gravity along -x; D ordering [D11 D12 D13 D21 D22 D23]; the paper's y axis is mirrored "
       "relative to the right-handed reading of its rod angles (notes §5), so model y is flipped before comparing; "
       "the paper's z values exceed 880 mm (unreported offset), so z errors are shown but also an x-y-only error.\n")
 
     w("## Table 3: tip positions, gravity only (no load, 0 A)\n")
     w("Error = |model - experiment| as % of the 880 mm length (the paper's own claim: <= 2.23 %).\n")
-    w("| Conf | D (mm) | model (mm) | experiment | paper sim. | error (mm) | error % L | x-y error % L | paper sim. error % L | Table 2, uncalibrated: error % L |")
+    w(
+        "| Conf | D (mm) | model (mm) | experiment | paper sim. | error (mm) | error % L | x-y error % L "
+        "| paper sim. error % L | Table 2, uncalibrated: error % L |"
+    )
     w("|---|---|---|---|---|---|---|---|---|---|")
     for (conf, d, tip, exp, sim, err, err_xy, paper, ok, _), r2 in zip(rows, rows2):
-        w(f"| {conf} | {d} | ({tip[0]:.1f}, {tip[1]:.1f}, {tip[2]:.1f}) | {exp} | {sim} | {err:.1f} | "
-          f"{100 * err / L_MM:.2f} % | {100 * err_xy / L_MM:.2f} % | {100 * paper / L_MM:.2f} % | {100 * r2[5] / L_MM:.2f} % |")
+        w(
+            f"| {conf} | {d} | ({tip[0]:.1f}, {tip[1]:.1f}, {tip[2]:.1f}) | {exp} | {sim} | {err:.1f} | "
+            f"{100 * err / L_MM:.2f} % | {100 * err_xy / L_MM:.2f} % | {100 * paper / L_MM:.2f} % | "
+            f"{100 * r2[5] / L_MM:.2f} % |"
+        )
     worst = max(rows, key=lambda r: r[5])
     w("")
     w(f"Worst case: Conf {worst[0]}, {100 * worst[5] / L_MM:.2f} % of L. Conf 0, 1.1 and 1.2 (planar) meet the paper's "
@@ -264,8 +288,13 @@ def main() -> None:
     w(f"Stiffness ratio K(2 A)/K(0 A) at 3 N (Eq. 24, deflections from the model's own Conf 0): **{ratio:.3f}** vs "
       f"the paper's 2.87 ({100 * (ratio / 2.87 - 1):+.1f} %). This is on the fitted level, so it checks the fit, "
       "not a prediction.\n")
-    w("3 N level, model vs data: " + ", ".join(
-        f"{c:g} A {pred3[(3.0, c)] * 1e3:.1f} / {MEASURED_3N[(3.0, c)] * 1e3:.1f} mm" for c in (0.0, 0.5, 1.0, 2.0)) + ".\n")
+    w(
+        "3 N level, model vs data: "
+        + ", ".join(
+            f"{c:g} A {pred3[(3.0, c)] * 1e3:.1f} / {MEASURED_3N[(3.0, c)] * 1e3:.1f} mm" for c in (0.0, 0.5, 1.0, 2.0)
+        )
+        + ".\n"
+    )
     w("### The other direction (for transparency; not the preset)\n")
     w("Fitting the same parameters on the 1 N series and predicting the 3 N series gives: " + ", ".join(
         f"{c:g} A {rev_pred3[(3.0, c)] * 1e3:.1f} mm ({100 * (rev_pred3[(3.0, c)] / MEASURED_3N[(3.0, c)] - 1):+.0f} %)"

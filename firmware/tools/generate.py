@@ -184,9 +184,11 @@ def table_sources() -> tuple[str, str]:
                 raise SystemExit(f"devices.toml: {cname}.{pname}: unit {p.unit!r} has no fixed-point unit in "
                                  f"firmware/tools/generate.py UNIT_MULTIPLIER")
             default = p.default if p.default is not None else 0.0
-            rows.append(f"    {{{p.id}u, {int(p.writable)}u, {UNIT_MULTIPLIER[p.unit]}l, 0x{f32_at_least(p.minimum):08X}ul, "
-                        f"0x{f32_at_most(p.maximum):08X}ul, 0x{f32_bits(float(default)):08X}ul}},"
-                        f"  /* {pname} [{p.minimum:g}, {p.maximum:g}] {p.unit}, default {default:g} */")
+            rows.append(
+                f"    {{{p.id}u, {int(p.writable)}u, {UNIT_MULTIPLIER[p.unit]}l, 0x{f32_at_least(p.minimum):08X}ul, "
+                f"0x{f32_at_most(p.maximum):08X}ul, 0x{f32_bits(float(default)):08X}ul}},"
+                f"  /* {pname} [{p.minimum:g}, {p.maximum:g}] {p.unit}, default {default:g} */"
+            )
         max_params = max(max_params, len(cls.params))
         h.append(f"#define FW_N_PARAMS_{cname.upper()} {len(cls.params)}")
         h.append(f"#define FW_{cname.upper()}_HEARTBEAT_PERIOD_US {round(cls.heartbeat_period_s * 1e6)}ul")
@@ -203,8 +205,11 @@ def table_sources() -> tuple[str, str]:
     h += ["", "/* raw wire range of every signal a device sends (outgoing values are clipped to it, as a sensor",
           "   saturates at its wire range) */"]
     h += wire_range_macros(spec)
-    wire_max = 3.4e38 * (1 + 1e-9)          # the codec's decode tolerance on a float32 signal's +-3.4e38 range
-    h.append(f"#define FW_F32_WIRE_MAX_BITS 0x{f32_at_most(wire_max):08X}ul  /* largest |value| a float32 signal may carry */")
+    wire_max = 3.4e38 * (1 + 1e-9)  # the codec's decode tolerance on a float32 signal's +-3.4e38 range
+    h.append(
+        f"#define FW_F32_WIRE_MAX_BITS 0x{f32_at_most(wire_max):08X}ul"
+        "  /* largest |value| a float32 signal may carry */"
+    )
     h += ["", "#endif", ""]
     return "\n".join(h), "\n".join(c)
 
