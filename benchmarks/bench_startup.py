@@ -73,7 +73,7 @@ def main() -> int:
     base = statistics.median(timed([py, "-c", BASELINE], env) for _ in range(max(3, a.repeat)))
     print(f"load average at start {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     print(f"baseline `{BASELINE}`: {base:.2f} s")
-    print(f"{'first use':44} {'cold s':>7} {'warm s':>7} {'cold/baseline':>14}")
+    print(f"{'first use':60} {'cold s':>7} {'warm s':>7} {'cold/baseline':>14}")
     rows = [(f"vsbench solve {robot}", [py, "-m", "host.cli.main", "solve", robot, *args], None)
             for robot, args in SOLVES.items()]
     rows += [(f"vsbench sim --bench {b.stem} (to ready)",
@@ -84,7 +84,7 @@ def main() -> int:
         if a.only and a.only not in label:
             continue
         cold, warm = cold_and_warm(cmd, ready, a.repeat)
-        print(f"{label:44} {cold:7.2f} {warm:7.2f} {cold / base:14.2f}", flush=True)
+        print(f"{label:60} {cold:7.2f} {warm:7.2f} {cold / base:14.2f}", flush=True)
     print(f"load average at end {os.getloadavg()[0]:.2f}")
     return 0
 
