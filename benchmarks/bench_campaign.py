@@ -111,9 +111,11 @@ def main() -> int:
         print("|---|---|---|---|")
         for k, v in med.items():
             print(f"| {k} | {v:.2f} | {60 * n / v:.1f} | {med['serial'] / v:.2f}x |")
-        print(f"Dask overhead per run: (1 worker - serial) / runs {1e3 * (med['dask-1'] - med['serial']) / n:.0f} ms; "
-              f"(1-worker wall - the runs' own time in the worker) / runs {1e3 * statistics.median(inside) / n:.0f} ms; "
-              f"empty-task round trip {1e3 * empty:.1f} ms")
+        print(
+            f"Dask overhead per run: (1 worker - serial) / runs {1e3 * (med['dask-1'] - med['serial']) / n:.0f} ms; "
+            f"(1-worker wall - the runs' own time in the worker) / runs {1e3 * statistics.median(inside) / n:.0f} ms; "
+            f"empty-task round trip {1e3 * empty:.1f} ms"
+        )
         print(f"LocalCluster start: 1 worker {starts[1]:.2f} s, 2 workers {starts[2]:.2f} s")
         print(f"all passes: { {k: [round(x, 2) for x in v] for k, v in results.items()} }")
         if args.main:

@@ -107,8 +107,14 @@ def main(argv=None) -> int:
         native.append(native_pass(args.seconds))
         canopen.append(canopen_pass(args.seconds))
     n, c = statistics.median(native), statistics.median(canopen)
-    print(f"yang-sma (project protocol)      : {n:.3f} s wall per simulated s  (passes {', '.join(f'{x:.3f}' for x in native)})")
-    print(f"yang-sma-canopen (CiA 402 + 401): {c:.3f} s wall per simulated s  (passes {', '.join(f'{x:.3f}' for x in canopen)})")
+    print(
+        f"yang-sma (project protocol)      : {n:.3f} s wall per simulated s  "
+        f"(passes {', '.join(f'{x:.3f}' for x in native)})"
+    )
+    print(
+        f"yang-sma-canopen (CiA 402 + 401): {c:.3f} s wall per simulated s  "
+        f"(passes {', '.join(f'{x:.3f}' for x in canopen)})"
+    )
     print(f"ratio canopen / native: {c / n:.2f}")
     return 0
 

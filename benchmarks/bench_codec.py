@@ -30,7 +30,12 @@ def main() -> None:
     codec = get_codec()
     cases = {
         "motor status": ("motor", "STATUS", 3, dict(position=0.0123, velocity=0.01, current=0.8)),
-        "sma status": ("sma", "STATUS", 1, dict(current=1.2, duty=0.4, temperature=71.5, enabled=1, overtemp=0, limited=0)),
+        "sma status": (
+            "sma",
+            "STATUS",
+            1,
+            dict(current=1.2, duty=0.4, temperature=71.5, enabled=1, overtemp=0, limited=0),
+        ),
         "motor command (mux)": ("motor", "COMMAND", 2, dict(mode=1, seq=7, position_setpoint=0.004)),
     }
     print(f"{'message':22s} {'op':7s} {'cantools us':>12s} {'vsbench us':>11s} {'ratio':>6s}")

@@ -79,7 +79,8 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    return f"{os.cpu_count()} cores (nproc), {cpu}, Python {platform.python_version()}, {platform.system()} {platform.release()}"
+    return (f"{os.cpu_count()} cores (nproc), {cpu}, Python {platform.python_version()}, "
+            f"{platform.system()} {platform.release()}")
 
 
 def percentiles(values) -> dict:
@@ -192,7 +193,9 @@ def variant_bench(src: Path, rate_hz: float, tmp: Path) -> tuple[Path, str]:
     bench = load_bench(src)
     motor = bench.of_class("motor")[0]
     period = max(0.001, 1.0 / rate_hz)
-    path = write_variant(src, tmp / f"timing-{int(rate_hz)}hz.toml", per_device={motor.name: {"status_period_s": period}})
+    path = write_variant(
+        src, tmp / f"timing-{int(rate_hz)}hz.toml", per_device={motor.name: {"status_period_s": period}}
+    )
     return path, motor.name
 
 
@@ -295,7 +298,9 @@ def main() -> int:
         for rate in args.rates:
             results = {}
             for sync in args.sync:
-                results[f"udp sim-process {sync}"] = summarize(run_over_process(src, rate, args.duration, Path(tmp), sync))
+                results[f"udp sim-process {sync}"] = summarize(
+                    run_over_process(src, rate, args.duration, Path(tmp), sync)
+                )
                 if not args.no_baseline:
                     results[f"virtual sim-thread {sync}"] = summarize(
                         run_in_process(src, rate, args.duration, Path(tmp), sync))

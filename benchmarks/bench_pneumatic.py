@@ -21,9 +21,11 @@ from scipy.optimize import minimize
 sys.path.insert(0, __file__.rsplit("/benchmarks/", 1)[0])
 
 from models.erem import kernel as K  # noqa: E402
-from models.erem.arm import EremInputs, _pack, solve as solve_erem  # noqa: E402
+from models.erem.arm import EremInputs, _pack  # noqa: E402
+from models.erem.arm import solve as solve_erem
 from models.erem.presets import sun_erem  # noqa: E402
-from models.pam.manipulator import PamInputs, solve as solve_pam  # noqa: E402
+from models.pam.manipulator import PamInputs  # noqa: E402
+from models.pam.manipulator import solve as solve_pam
 from models.pam.presets import pam_manipulator  # noqa: E402
 
 
@@ -36,7 +38,10 @@ def _ms(fn):
 def bench_erem(steps: int) -> None:
     robot = sun_erem()
     n = robot.n_segments
-    R = np.empty((n + 1, 3, 3)); p = np.empty((n + 1, 3)); Q = np.empty((n, 3, 3)); g = np.empty((n, 3))
+    R = np.empty((n + 1, 3, 3))
+    p = np.empty((n + 1, 3))
+    Q = np.empty((n, 3, 3))
+    g = np.empty((n, 3))
 
     def inputs(k):
         return EremInputs((100e3 + 500.0 * k, 50e3 + 200.0 * k, 60e3), tip_force_n=(1.0, 0.0, 0.2))
@@ -60,13 +65,17 @@ def bench_erem(steps: int) -> None:
         K.forward(res.x.reshape(n, 3), sc, R, p, Q)  # tip of the BFGS minimum in p[n]
         dtip.append(float(np.linalg.norm(p[n] - w.tip_position)))
         ok += bool(w.converged and c.converged)
-        warm.append(tw); cold.append(tc); scp.append(ts)
+        warm.append(tw)
+        cold.append(tc)
+        scp.append(ts)
         prev = w
     mw, mc, ms = statistics.median(warm), statistics.median(cold), statistics.median(scp)
     print(f"eREM arm (sun-erem, N = {n}), {steps} steps, {ok}/{steps} converged (warm and cold)")
     print(f"  warm  median {mw:8.3f} ms   p90 {np.percentile(warm, 90):8.3f} ms")
     print(f"  cold  median {mc:8.3f} ms   ratio cold/warm  {mc / mw:6.1f}")
-    print(f"  scipy median {ms:8.3f} ms   ratio scipy/warm {ms / mw:6.1f}   max tip difference {max(dtip) * 1e6:.3f} um")
+    print(
+        f"  scipy median {ms:8.3f} ms   ratio scipy/warm {ms / mw:6.1f}   max tip difference {max(dtip) * 1e6:.3f} um"
+    )
 
 
 def bench_pam(steps: int) -> None:
@@ -83,14 +92,22 @@ def bench_pam(steps: int) -> None:
         c, tc = _ms(lambda: solve_pam(robot, inp))
         ok += bool(w.converged and c.converged)
         dtip.append(float(np.linalg.norm(w.tip_position - c.tip_position)))
-        warm.append(tw); cold.append(tc)
-        solves_w.append(w.internal["rod_solves"]); solves_c.append(c.internal["rod_solves"])
+        warm.append(tw)
+        cold.append(tc)
+        solves_w.append(w.internal["rod_solves"])
+        solves_c.append(c.internal["rod_solves"])
         prev = w
     mw, mc = statistics.median(warm), statistics.median(cold)
     print(f"PAM manipulator (pam-manipulator, {robot.n_steps} RK4 steps), {steps} steps, {ok}/{steps} converged")
-    print(f"  warm  median {mw:8.3f} ms   p90 {np.percentile(warm, 90):8.3f} ms   rod solves/step {statistics.median(solves_w):.0f}")
-    print(f"  cold  median {mc:8.3f} ms   ratio cold/warm {mc / mw:6.1f}   rod solves/step {statistics.median(solves_c):.0f}"
-          f"   max warm-cold tip difference {max(dtip) * 1e6:.3f} um")
+    print(
+        f"  warm  median {mw:8.3f} ms   p90 {np.percentile(warm, 90):8.3f} ms   "
+        f"rod solves/step {statistics.median(solves_w):.0f}"
+    )
+    print(
+        f"  cold  median {mc:8.3f} ms   ratio cold/warm {mc / mw:6.1f}   "
+        f"rod solves/step {statistics.median(solves_c):.0f}"
+        f"   max warm-cold tip difference {max(dtip) * 1e6:.3f} um"
+    )
 
 
 def main(steps: int = 100) -> None:

@@ -9,7 +9,6 @@ Prints the medians side by side and the ratios.  Run: python benchmarks/bench_ro
 """
 from __future__ import annotations
 
-import dataclasses
 import statistics
 import sys
 import time

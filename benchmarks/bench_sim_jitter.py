@@ -6,7 +6,8 @@ configured period; jitter = |interval - period|.  Printed per bench and kind: th
 jitter p50 and p99 measured at the listener (transport included) and from the sender's timestamps
 (the kernel's receive timestamps that python-can's udp_multicast puts on each frame: the
 listener's own wake-up latency removed; the goal is judged on these).  Periods that are not a
-multiple of the 1 ms substep (12.5 ms) alternate 12/13 ms by construction: 0.5 ms of the jitter., and the goal p99 <= 2 ms.
+multiple of the 1 ms substep (12.5 ms) alternate 12/13 ms by construction: 0.5 ms of the jitter., and the goal
+p99 <= 2 ms.
 
     python benchmarks/bench_sim_jitter.py [--seconds 5] [--bench yang-sma ...] [--rt-priority 10]
 """
@@ -52,11 +53,29 @@ def measure(bench: str, seconds: float, rt_priority: int | None = None) -> dict:
     group, port = f"ff11::6a69:{h[:4]}:{h[4:8]}", 40000 + int(h[8:12], 16) % 20000
     ids = streams(path)
     listener = can.Bus(interface="udp_multicast", channel=group, port=port, hop_limit=1)
-    proc = subprocess.Popen([sys.executable, "-m", "host.cli.main", "sim", "--bench", str(path), "--interface",
-                             "udp_multicast", "--channel", group, "--port", str(port),
-                             "--duration", str(seconds + 3)]
-                            + (["--rt-priority", str(rt_priority)] if rt_priority else []), cwd=ROOT, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "host.cli.main",
+            "sim",
+            "--bench",
+            str(path),
+            "--interface",
+            "udp_multicast",
+            "--channel",
+            group,
+            "--port",
+            str(port),
+            "--duration",
+            str(seconds + 3),
+        ]
+        + (["--rt-priority", str(rt_priority)] if rt_priority else []),
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     ready = threading.Event()
     threading.Thread(target=lambda: [ready.set() for line in proc.stderr if "ready" in line], daemon=True).start()
     if not ready.wait(30):

@@ -95,7 +95,9 @@ class RegulatorFirmware(Firmware):
         target = min(self.setpoint_pa, self.model.supply_pressure_pa)
         target, sat = self.saturate(target, self.model.full_scale_pa)
         settled = abs(target - self.pressure_pa) <= self.model.deadband_pa
-        return math.inf if settled and self.saturated == (sat or self.setpoint_pa > self.model.supply_pressure_pa) else t
+        return (
+            math.inf if settled and self.saturated == (sat or self.setpoint_pa > self.model.supply_pressure_pa) else t
+        )
 
     def send_status(self, t: float) -> None:
         reading = self.sensor.apply(self.pressure_pa + self.rng.normal(0.0, self.model.noise_pa), self.rng)

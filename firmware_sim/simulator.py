@@ -28,6 +28,7 @@ from collections import deque
 
 import numpy as np
 
+from firmware_sim.base import Firmware
 from firmware_sim.canopen.router import CanopenRouter
 from firmware_sim.faults import FaultPlan, plan_from
 from firmware_sim.plant import make_plant
@@ -36,8 +37,6 @@ from protocol.codec import get_codec
 from protocol.errors import ProtocolError
 from protocol.spec import load_spec
 from protocol.transport import take_bad_lines
-
-from firmware_sim.base import Firmware
 
 STEPPINGS = ("event", "substep")
 WAKE_MARGIN_S = 1e-6     # a device is ticked from this long before its wake time (early ticks do nothing)
@@ -109,8 +108,9 @@ class Simulator:
 
     def _drain_timed(self, now: float) -> None:
         """Real time: queue received frames at their arrival time on the simulation clock (python-can
-        stamps them with wall time; the offset is learnt as the running max of ts - now), so a late wake-up that catches up many substeps still hands each
-        frame to the firmware at the substep it arrived in (the watchdog never sees a false gap)."""
+        stamps them with wall time; the offset is learnt as the running max of ts - now), so a late wake-up
+        that catches up many substeps still hands each frame to the firmware at the substep it arrived in (the
+        watchdog never sees a false gap)."""
         while True:
             msg = self.bus.recv(timeout=0.0)
             if msg is None:

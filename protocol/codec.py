@@ -74,7 +74,9 @@ class Codec:
                 else:
                     always.add(s.name)
             limits = {s.name: (s.minimum, s.maximum) for s in m.signals}
-            mux_values = frozenset(range(int(limits[mux_name][0]), int(limits[mux_name][1]) + 1)) if mux_name else frozenset()
+            mux_values = (
+                frozenset(range(int(limits[mux_name][0]), int(limits[mux_name][1]) + 1)) if mux_name else frozenset()
+            )
             checks = tuple((s.name, s.minimum - 1e-9 * max(1.0, abs(s.minimum)),
                             s.maximum + 1e-9 * max(1.0, abs(s.maximum)), kind == "EMCY" and s.name == "value")
                            for s in m.signals)

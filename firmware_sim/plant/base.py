@@ -12,7 +12,6 @@ import numpy as np
 
 from firmware_sim.params import Table
 
-
 MODEL_FAILURE_LOG = 50       # failed solves kept with their time and error (all are counted)
 
 

@@ -134,8 +134,8 @@ class EremPlant(Plant):
             else:
                 self._lock_ref[i] = None
                 self.lengths[i] = free
-        l, ux, uy = np.linalg.solve(self.G, self.lengths)
-        shape, R = segment(l, ux, uy, self.points)
+        length, ux, uy = np.linalg.solve(self.G, self.lengths)
+        shape, R = segment(length, ux, uy, self.points)
         n_locked = float(np.sum(locked > 0.5))
         k_tip = self.k_unlocked + (self.k_locked - self.k_unlocked) * n_locked / 3.0
         shape = tip_load_profile(shape, np.asarray(tip_force) / k_tip)

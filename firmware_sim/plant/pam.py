@@ -104,11 +104,11 @@ class PamPlant(Plant):
         W = np.diag(k)
         H = self.G.T @ W @ self.G + np.diag([0.0, self.k_bend, self.k_bend])
         sol = np.linalg.solve(H, self.G.T @ W @ rest)
-        l, ux, uy = sol
+        length, ux, uy = sol
         lengths = self.G @ sol
         force = k * (lengths - rest)
         force[0] = -force[0]                    # extensor: push positive
-        shape, R = segment(l, ux, uy, self.points)
+        shape, R = segment(length, ux, uy, self.points)
         shape = tip_load_profile(shape, np.asarray(tip_force) / self.k_tip)
         return Solution(shape=shape, tip_position=shape[-1].copy(), tip_rotation=R, residual=0.0, tolerance=1e-9,
                         iterations=1, converged=True, message="stand-in: pressure-dependent springs",

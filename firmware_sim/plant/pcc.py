@@ -21,7 +21,8 @@ def _rot_y(a: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def segment(l: float, ux: float, uy: float, n: int = 10) -> tuple[np.ndarray, np.ndarray]:
+# noqa reason (E741): ``l`` is the public keyword parameter of segment() and the papers' symbol
+def segment(l: float, ux: float, uy: float, n: int = 10) -> tuple[np.ndarray, np.ndarray]:  # noqa: E741
     """Points (n+1, 3) along one segment in its base frame, and the rotation of its end frame."""
     theta = math.hypot(ux, uy)
     phi = math.atan2(uy, ux) if theta > 0 else 0.0
@@ -42,8 +43,8 @@ def chain(lengths, bends, n: int = 10, base=None) -> tuple[np.ndarray, np.ndarra
     p = np.zeros(3) if base is None else np.asarray(base, float)
     R = np.eye(3)
     pts, ends = [p[None, :]], []
-    for l, (ux, uy) in zip(lengths, bends):
-        local, Rl = segment(l, ux, uy, n)
+    for length, (ux, uy) in zip(lengths, bends):
+        local, Rl = segment(length, ux, uy, n)
         world = p + local @ R.T
         pts.append(world[1:])
         p = world[-1]

@@ -127,8 +127,7 @@ class RodDrivenPlant(Plant):
         own lock chain (G_T(T), Eq. 17, Eq. 22); the lock reference is frozen when a module's friction
         switches on (the model's time-stepping recipe).  Slider positions that break Eq. (6) are projected
         onto it and the mismatch loads the rods through the series compliance, as in the stand-in."""
-        from models.rod_driven import InputError, RodDrivenInputs, solve, unloaded_lock_reference
-        from models.rod_driven import sma_lock
+        from models.rod_driven import InputError, RodDrivenInputs, sma_lock, solve, unloaded_lock_reference
         from models.rod_driven.model import assemble
 
         robot = self._robot()
