@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from host.control.sma_schedule import BoostHoldSchedule, SmaScheduleConfig
 from host.control.loadcell_filter import LoadcellFilter, LoadcellFilterConfig
+from host.control.sma_schedule import BoostHoldSchedule, SmaScheduleConfig
 from host.control.switching_pid import GainStage, SwitchingPid, SwitchingPidConfig
 
 # Assumptions (paper 002 gives no PID output unit; its Uno "outputs pulses to the stepper driver"):

@@ -19,18 +19,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.sma_thermal import current_for_temperature_a
-
-from host.devices import CommandError, ConfigError
-from host.run.loops import DEFAULT_TENSION_SIGN, SmaBoostLoop, TensionLoop
 from host.control.sma_schedule import SmaScheduleConfig
 from host.control.uncertainty import SE_METHOD_STIFFNESS, SE_METHOD_TIP, stiffness_with_se
+from host.devices import CommandError, ConfigError
+from host.run.loops import DEFAULT_TENSION_SIGN, SmaBoostLoop, TensionLoop
 from host.run.sma_monitor import SmaMonitor, sma_metrics
-from host.run.stiffness_metrics import stiffness_tables
 from host.run.sma_thermal_model import sma_host_thermal
+from host.run.stiffness_metrics import stiffness_tables
 from host.run.traces import TensionTrace, length_metrics, tension_metrics
 from host.sequence.schema import Ref
 from host.sequence.validate import find_device, paired_loadcell, paired_motor
+from models.sma_thermal import current_for_temperature_a
 
 ABORT_EMCY = {"OUT_OF_RANGE", "WRONG_STATE", "CONFIG_REJECTED", "REBOOTED"}   # plus every latching fault
 
@@ -126,8 +125,14 @@ class Runner:
                 step_at_stop = self.step_stack[-1]
             self.safe_stop(reason if aborted else "sequence complete")
         summary = self.finish(aborted, reason, step_at_stop)
-        return RunResult(not aborted, aborted, reason, summary.get("aborted_step", {}).get("label") if aborted else None,
-                         code, summary)
+        return RunResult(
+            not aborted,
+            aborted,
+            reason,
+            summary.get("aborted_step", {}).get("label") if aborted else None,
+            code,
+            summary,
+        )
 
     # -- before arming -------------------------------------------------------------------------
     def prepare(self) -> None:
@@ -280,7 +285,9 @@ class Runner:
         if ev.kind == "bus_off":
             return f"CAN bus-off: {d.get('detail')} (error class {d.get('error_class')})"
         if ev.kind == "tracker_lost" and d.get("action") == "abort":
-            return f"tracker stream lost: {ev.device} (no frame for {d.get('silent_for_s')} s, limit {d.get('limit_s')} s)"
+            return (
+                f"tracker stream lost: {ev.device} (no frame for {d.get('silent_for_s')} s, limit {d.get('limit_s')} s)"
+            )
         if ev.kind == "state_change" and d.get("to") != "OPERATIONAL":
             return f"{ev.device} left OPERATIONAL: now {d.get('to')} (fault {d.get('fault')})"
         return None

@@ -82,8 +82,14 @@ def register_tracker(runner, step, f, abort):
         abort(f"{step.describe()} at {step.where}: registration residual {worst * 1e3:.3f} mm exceeds "
               f"max_residual_m {f['max_residual_m'] * 1e3:g} mm (point {int(np.argmax(fit.residuals_m))})")
     tracker.set_frame(fit.frame)
-    return {"angle_deg": record["angle_deg"], "axis": record["axis"], "offset_m": record["tracker_from_base"]["offset_m"],
-            "scale": fit.frame.scale, "residuals_m": record["residuals_m"], "rms_m": fit.rms_m}
+    return {
+        "angle_deg": record["angle_deg"],
+        "axis": record["axis"],
+        "offset_m": record["tracker_from_base"]["offset_m"],
+        "scale": fit.frame.scale,
+        "residuals_m": record["residuals_m"],
+        "rms_m": fit.rms_m,
+    }
 
 
 def _average(runner, step, f, abort, tracker, read, shape, what: str):
