@@ -2,13 +2,12 @@
 board's pseudo-terminal, with an independent witness on the line (line_tap.LineTap) that keeps listening
 after the host is SIGKILLed.
 
-The paper-002 tension step on the firmware board (the acceptance run, ~20 s) is opt-in:
-VSBENCH_FIRMWARE_E2E=1.  The SIGKILL test runs in CI.
+Both run in CI: the SMA board going to 0 A when the host is SIGKILLed, and the paper-002 tension step on the
+firmware board (the acceptance run, about 10 s on an idle machine).
 """
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -119,7 +118,6 @@ def test_sma_board_goes_to_zero_amps_within_twice_the_watchdog_when_the_host_is_
             _stop(board)
 
 
-@pytest.mark.skipif(os.environ.get("VSBENCH_FIRMWARE_E2E") != "1", reason="opt-in: VSBENCH_FIRMWARE_E2E=1 (~20 s)")
 def test_tension_step_on_the_firmware_board(tmp_path):
     bench = ROOT / "benches" / "isbister-endoscope.toml"
     board, tty_path = _firmware(bench)
