@@ -1,4 +1,4 @@
-"""The uniform result of every statics solve (see DESIGN.md, "Uniform models")."""
+"""The uniform result of every statics solve: ``solve(robot, inputs, guess=None) -> Solution`` (models/registry.py)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
