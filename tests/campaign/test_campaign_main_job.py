@@ -1,4 +1,4 @@
-"""Opt-in (VSBENCH_CAMPAIGN_MAIN=1, about 1 CPU-minute per run): the Monte Carlo of the main job
+"""In CI (about 95 s on 2 workers on an idle machine): the Monte Carlo of the main job
 (examples/campaigns/yang-sma-monte-carlo.toml, VSBENCH_CAMPAIGN_SAMPLES draws, default 4) over the rod-driven
 robot's friction coefficient and modulus on a 2-worker LocalCluster gives a 0 A -> 2 A stiffness ratio per
 draw, its histogram plotted, and the ratio moves with the draws."""
@@ -10,9 +10,7 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = [pytest.mark.realtime,
-              pytest.mark.skipif(os.environ.get("VSBENCH_CAMPAIGN_MAIN") != "1",
-                                 reason="the main job's Monte Carlo takes minutes: VSBENCH_CAMPAIGN_MAIN=1 runs it")]
+pytestmark = pytest.mark.realtime
 
 ROOT = Path(__file__).resolve().parents[2]
 RATIO = "stiffness_ratio_by_current[2]"
