@@ -115,10 +115,13 @@ class Cia401Channel:
 
     # -- channel values --------------------------------------------------------------------------
     def input_value(self, role: str) -> float:
-        raise NotImplementedError
+        """The SI value of input channel ``role`` (every channel class defines its own)."""
+        raise TypeError(f"{self.name}: {type(self).__name__} has no input channel {role!r}")
 
     def apply_output(self, role: str, value: float) -> None:
-        raise NotImplementedError
+        """Act on the SI value written to output channel ``role`` (channel classes with outputs define it;
+        the module writes only roles in ``output_roles``, which the bench loader checked)."""
+        raise TypeError(f"{self.name}: {type(self).__name__} has no output channel {role!r}")
 
     def tick(self, t: float, dt: float) -> None:
         """The channel's physics, then (once all channels have stepped) the module's node."""

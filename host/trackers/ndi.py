@@ -10,12 +10,9 @@ and is kept in :attr:`error`; the proxy's stale-stream supervision reports the l
 """
 from __future__ import annotations
 
-import threading
-from collections import deque
-
 import numpy as np
 
-from host.trackers.source import BodySample, Frame, TrackerSource
+from host.trackers.source import BodySample, Frame, ThreadedSource
 
 MM = 1e-3
 
@@ -35,18 +32,14 @@ def frame_from_ndi(reply, arrival_t: float) -> Frame:
     return Frame(arrival_t, arrival_t, number, bodies)
 
 
-class NdiSource(TrackerSource):
+class NdiSource(ThreadedSource):
     driver = "ndi"
+    embedded_refusal = "no serial line"
 
     def __init__(self, config, clock, tracker_factory=None) -> None:
         """``tracker_factory(settings) -> tracker`` (default: sksurgerynditracker's NDITracker)."""
-        self.config, self.clock = config, clock
+        super().__init__(config, clock)
         self._factory = tracker_factory
-        self._queue: deque = deque(maxlen=1000)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.error: str | None = None
-        self.frames = 0
 
     def settings(self) -> dict:
         cfg = self.config
@@ -56,15 +49,8 @@ class NdiSource(TrackerSource):
             out["romfiles"] = list(cfg.tool_roms)
         return out
 
-    def open(self, now: float) -> None:
-        if not self.clock.is_real_time:
-            self.error = (
-                f"{self.driver}: no serial line in an embedded run (one process, simulated clock); run the host "
-                f"against vsbench sim (--interface) or use a natnet tracker"
-            )
-            return
-        self._thread = threading.Thread(target=self._run, name=f"vsbench-ndi-{self.config.serial_port}", daemon=True)
-        self._thread.start()
+    def thread_name(self) -> str:
+        return f"vsbench-ndi-{self.config.serial_port}"
 
     def _run(self) -> None:
         tracker = None
@@ -94,18 +80,6 @@ class NdiSource(TrackerSource):
                     tracker.close()
                 except Exception as exc:  # noqa: BLE001 - closing a tracker already in error
                     self.error = self.error or f"close: {type(exc).__name__}: {exc}"
-
-    def poll(self, now: float) -> list[Frame]:
-        out = []
-        while self._queue:
-            out.append(self._queue.popleft())
-        self.frames += len(out)
-        return out
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
 
     def describe(self) -> dict:
         return {"driver": self.driver, "serial_port": self.config.serial_port, "frames": self.frames,

@@ -9,12 +9,9 @@ supervision reports it.
 """
 from __future__ import annotations
 
-import threading
-from collections import deque
-
 import numpy as np
 
-from host.trackers.source import BodySample, Frame, TrackerSource
+from host.trackers.source import BodySample, Frame, ThreadedSource
 from protocol.tracker_config import quaternion_of
 
 MM = 1e-3
@@ -33,25 +30,13 @@ def frame_from_6d(bodies, number: int, timestamp_us: float | None, arrival_t: fl
     return Frame(arrival_t, arrival_t, int(number), out, {}, None if timestamp_us is None else timestamp_us * 1e-6)
 
 
-class QtmSource(TrackerSource):
+class QtmSource(ThreadedSource):
     driver = "qtm"
+    embedded_refusal = "no QTM"
 
     def __init__(self, config, clock) -> None:
-        self.config, self.clock = config, clock
-        self._queue: deque = deque(maxlen=1000)
-        self._thread: threading.Thread | None = None
+        super().__init__(config, clock)
         self._loop = None
-        self._stop = threading.Event()
-        self.error: str | None = None
-        self.frames = 0
-
-    def open(self, now: float) -> None:
-        if not self.clock.is_real_time:
-            self.error = (f"{self.driver}: no QTM in an embedded run (one process, simulated clock); run the host "
-                          f"against vsbench sim (--interface) or use a natnet tracker")
-            return
-        self._thread = threading.Thread(target=self._run, name="vsbench-qtm", daemon=True)
-        self._thread.start()
 
     def _on_packet(self, packet) -> None:
         _, bodies = packet.get_6d()
@@ -81,18 +66,6 @@ class QtmSource(TrackerSource):
             self.error = f"{type(exc).__name__}: {exc}"
         finally:
             self._loop.close()
-
-    def poll(self, now: float) -> list[Frame]:
-        out = []
-        while self._queue:
-            out.append(self._queue.popleft())
-        self.frames += len(out)
-        return out
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
 
     def describe(self) -> dict:
         return {"driver": self.driver, "server": f"{self.config.server}:{self.config.command_port}",
