@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.toml_table import Table
+
 ON_LOST = ("abort", "hold")
 
 
@@ -96,64 +98,7 @@ class HostTrackerConfig:
     frame: TrackerFrame | None
 
 
-class _Table:
-    """One raw table read key by key; errors name ``file:line`` of the key (or of the table)."""
-
-    def __init__(self, doc, keypath: tuple, raw: dict) -> None:
-        self.doc, self.keypath, self.raw, self.read = doc, tuple(keypath), raw, set()
-        self.label = f"devices[{keypath[1]}]." + ".".join(str(k) for k in keypath[2:])
-        if not isinstance(raw, dict):
-            raise self.error((), f"{self.label}: expected a table")
-
-    def error(self, key, detail: str):
-        keys = (key,) if isinstance(key, str) else tuple(key)
-        return self.doc.error((*self.keypath, *keys), detail)
-
-    def get(self, key: str, default):
-        self.read.add(key)
-        return self.raw.get(key, default)
-
-    def number(self, key: str, default: float, lo: float, hi: float) -> float:
-        v = self.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.error(key, f"{self.label}.{key}: expected a number, got {v!r}")
-        if not lo <= v <= hi:
-            raise self.error(key, f"{self.label}.{key}: {v} outside [{lo:g}, {hi:g}]")
-        return float(v)
-
-    def integer(self, key: str, default: int, lo: int, hi: int) -> int:
-        v = self.number(key, default, lo, hi)
-        if v != int(v):
-            raise self.error(key, f"{self.label}.{key}: expected an integer, got {self.raw[key]!r}")
-        return int(v)
-
-    def text(self, key: str, default: str) -> str:
-        v = self.get(key, default)
-        if not isinstance(v, str) or not v:
-            raise self.error(key, f"{self.label}.{key}: expected a non-empty string, got {v!r}")
-        return v
-
-    def choice(self, key: str, default: str, options: tuple[str, ...]) -> str:
-        v = self.text(key, default)
-        if v not in options:
-            raise self.error(key, f"{self.label}.{key}: {v!r} is not one of {', '.join(options)}")
-        return v
-
-    def vector(self, key: str, default: tuple, length: int) -> tuple[float, ...]:
-        v = self.get(key, list(default))
-        if (not isinstance(v, list) or len(v) != length
-                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
-            raise self.error(key, f"{self.label}.{key}: expected {length} numbers, got {v!r}")
-        return tuple(float(x) for x in v)
-
-    def done(self) -> None:
-        unknown = [k for k in self.raw if k not in self.read]
-        if unknown:
-            raise self.error(unknown[0], f"{self.label}: unknown key {unknown[0]!r} "
-                                         f"(known: {', '.join(sorted(self.read))})")
-
-
-def _address(t: _Table, key: str, default: str) -> str:
+def _address(t: Table, key: str, default: str) -> str:
     text = t.text(key, default)
     try:
         ipaddress.IPv4Address(text)
@@ -164,7 +109,7 @@ def _address(t: _Table, key: str, default: str) -> str:
 
 def parse_tracker_config(bench, entry) -> HostTrackerConfig:
     """The validated ``[devices.tracker]`` of ``entry`` (FileError with file:line)."""
-    t = _Table(bench.source, ("devices", entry.index, "tracker"), entry.tracker)
+    t = Table(bench.source, ("devices", entry.index, "tracker"), entry.tracker)
     server = _address(t, "server", "127.0.0.1")
     command_port = t.integer("command_port", 22223 if entry.driver == "qtm" else 1510, 1, 65535)
     data_port = t.integer("data_port", 1511, 1, 65535)
@@ -196,7 +141,7 @@ def parse_tracker_config(bench, entry) -> HostTrackerConfig:
         raise t.error("tool_roms", f"{t.label}.tool_roms: expected a list of .rom file paths")
     frame = None
     if "frame" in entry.tracker:
-        f = _Table(bench.source, (*t.keypath, "frame"), t.get("frame", {}))
+        f = t.table("frame")
         rot = f.vector("rotation_deg", (0.0, 0.0, 0.0), 3)
         off = f.vector("offset_m", (0.0, 0.0, 0.0), 3)
         scale = f.number("scale", 1.0, 1e-3, 1e3)
