@@ -1,0 +1,156 @@
+"""What ``vsbench stop`` puts on the wire, seen by an independent listener (plain python-can on the same virtual
+bus, cantools on protocol/bench.dbc, CANopen frames by COB-ID), for a native bench and for its CANopen variant.
+
+A run's host arms the bench's simulator (embedded, simulated clock), heats the SMA springs and moves the
+motors, then falls silent (a hung host); ``operator_stop`` from a second host must send each actuator's safe
+command exactly once -- SMA current off, native motor velocity 0, CiA 402 drive quick stop, nothing to a DAQ
+it never commanded -- then NMT STOP (HOST_NMT and CiA 301) and nothing else (no heartbeat, SYNC or SDO), and
+every device must answer STOPPED.  The expected frames are read from the bench TOML by the test itself.
+"""
+from __future__ import annotations
+
+import dataclasses
+import struct
+import tomllib
+import uuid
+from pathlib import Path
+
+import can
+import cantools
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+DBC = ROOT / "protocol" / "bench.dbc"
+CANOPEN_NMT, CANOPEN_SYNC = 0x000, 0x080
+MOTOR_VELOCITY_MODE = 2              # bench.dbc VAL_ ... mode 2 "VELOCITY"
+CIA301_STOP, NMT_STATE_STOPPED = 0x02, 0x04
+
+
+def expected_safe_frames(bench_toml: Path) -> set:
+    """(what, node) of every safe command a host that commanded nothing but SMA currents and motor velocities
+    must send, from the bench file alone."""
+    out = set()
+    for d in tomllib.loads(bench_toml.read_text())["devices"]:
+        driver = d.get("driver", "vsbench")
+        if driver == "cia402":
+            out.add(("quick_stop", d["canopen"]["node_id"]))
+        elif driver == "vsbench" and d["class"] == "sma":
+            out.add(("sma_off", d["node"]))
+        elif driver == "vsbench" and d["class"] == "motor":
+            out.add(("motor_velocity_0", d["node"]))
+    return out
+
+
+def canopen_node_ids(bench_toml: Path) -> set[int]:
+    return {d["canopen"]["node_id"] for d in tomllib.loads(bench_toml.read_text())["devices"] if "canopen" in d}
+
+
+def classify_host_frame(db, msg, canopen_nodes: set[int]) -> tuple | None:
+    """A host-sent frame as (what, node or detail); None for a device's frame.  CANopen frames by COB-ID (the
+    bench's CANopen nodes, NMT, SYNC, the host's CiA 301 heartbeat 0x77F), the rest by bench.dbc."""
+    cob = msg.arbitration_id
+    if canopen_nodes:
+        if cob == CANOPEN_NMT:
+            return ("canopen_nmt", tuple(msg.data))
+        if cob == CANOPEN_SYNC:
+            return ("sync", None)
+        if cob - 0x200 in canopen_nodes:            # RPDO1: controlword, target
+            cw = struct.unpack_from("<H", msg.data)[0]
+            quick_stop = cw & 0x86 == 0x02            # CiA 402: quick stop command xxxx.x01x, bit 7 clear
+            return ("quick_stop" if quick_stop else f"rpdo1 cw 0x{cw:04X}", cob - 0x200)
+        if cob == 0x77F or any(cob - base in canopen_nodes for base in (0x300, 0x400, 0x500, 0x600)):
+            return ("other canopen host frame", hex(cob))
+    try:
+        message = db.get_message_by_frame_id(cob)
+    except KeyError:
+        return None
+    if "HOST" not in (message.senders or []):
+        return None
+    s = db.decode_message(cob, msg.data, decode_choices=False)
+    if message.name == "HOST_NMT":
+        return ("host_nmt", (int(s["command"]), int(s["target_class"]), int(s["target_node"])))
+    node = int("".join(ch for ch in message.name.split("_")[0] if ch.isdigit()))
+    if message.name.startswith("SMA") and s["current_setpoint"] == 0 and s["enable"] == 0:
+        return ("sma_off", node)
+    if message.name.startswith("MOTOR") and s["mode"] == MOTOR_VELOCITY_MODE and s["velocity_setpoint"] == 0:
+        return ("motor_velocity_0", node)
+    return (message.name, tuple(sorted(s.items())))
+
+
+def device_stopped(db, msg, canopen_nodes: set[int]) -> tuple | None:
+    """(device id, True when its heartbeat reads STOPPED) of a device heartbeat, native or CiA 301."""
+    cob = msg.arbitration_id
+    if cob - 0x700 in canopen_nodes:
+        return (hex(cob), msg.data[0] & 0x7F == NMT_STATE_STOPPED)
+    try:
+        message = db.get_message_by_frame_id(cob)
+    except KeyError:
+        return None
+    if not message.name.endswith("_HEARTBEAT") or message.name.startswith("HOST"):
+        return None
+    return (message.name, str(db.decode_message(cob, msg.data, decode_choices=True)["state"]) == "STOPPED")
+
+
+def drain(bus) -> list:
+    out = []
+    while (msg := bus.recv(timeout=0.0)) is not None:
+        out.append(msg)
+    return out
+
+
+@pytest.mark.parametrize("bench_name", ["yang-sma.toml", "yang-sma-canopen.toml"])
+def test_stop_sends_each_actuators_safe_frame_then_nmt_stop(bench_name):
+    from firmware_sim.simulator import Simulator
+    from host.cli.cmd_stop import operator_stop
+    from host.node import HostNode
+    from protocol.bench_file import load_bench
+    from protocol.clock import SimClock
+    from protocol.transport import BusConfig, open_bus
+
+    path = ROOT / "benches" / bench_name
+    bench = load_bench(path)
+    bench = dataclasses.replace(bench, plant={**bench.plant, "solver": "standin"})
+    channel = f"stop-frames-{uuid.uuid4().hex[:10]}"
+    cfg = BusConfig("virtual", channel)
+    sim_bus, run_bus, stop_bus = open_bus(cfg), open_bus(cfg), open_bus(cfg)
+    ear = can.Bus(interface="virtual", channel=channel)
+    clock = SimClock()
+    try:
+        sim = Simulator(bench, sim_bus, clock, seed=0)
+        host = HostNode(bench, run_bus, clock, tick=sim.step_until)
+        actuators = [p for p in host.proxies.values() if p.actuator]
+        assert host.wait_for(lambda: all(p.state == "PREOP" for p in host.proxies.values()), 5.0)
+        host.nmt("START")
+        assert host.wait_for(lambda: all(p.state == "OPERATIONAL" for p in host.proxies.values()), 5.0)
+        for p in actuators:
+            if p.device_class == "sma":
+                p.set_current(1.0)
+            elif p.device_class == "motor":
+                p.set_velocity(0.002)
+        host.spin_until(clock.now() + 0.2)
+        assert any(p.status.get("current", 0) > 0.5 for p in actuators if p.device_class == "sma")
+        drain(ear)             # the run host falls silent here: every host frame from now on is the stop's
+
+        result = operator_stop(bench, stop_bus, clock, discover_s=0.05, timeout_s=1.0, tick=sim.step_until)
+        heard = drain(ear)
+    finally:
+        for bus in (sim_bus, run_bus, stop_bus, ear):
+            bus.shutdown()
+
+    db = cantools.database.load_file(str(DBC))
+    nodes = canopen_node_ids(path)
+    sent = [f for f in (classify_host_frame(db, m, nodes) for m in heard) if f is not None]
+    first_nmt = next(i for i, f in enumerate(sent) if f[0] in ("host_nmt", "canopen_nmt"))
+    safe, after = sent[:first_nmt], sent[first_nmt:]
+    assert sorted(safe) == sorted(expected_safe_frames(path))        # each actuator's safe frame, exactly once
+    nmt_stop = {("host_nmt", (2, 0, 255))}                            # STOP, every class, every node
+    if "canopen" in bench_name:
+        nmt_stop.add(("canopen_nmt", (CIA301_STOP, 0)))
+    assert set(after) == nmt_stop and len(after) >= len(nmt_stop)    # then NMT STOP only: no SYNC, SDO, heartbeat
+    assert result.missing == {} and result.safe_errors == {}
+    assert len(result.confirmed) == sum(1 for d in bench.devices if d.on_bus)
+    first = next(i for i, m in enumerate(heard) if classify_host_frame(db, m, nodes) in nmt_stop)
+    latest = dict(b for b in (device_stopped(db, m, nodes) for m in heard[first:]) if b is not None)
+    node_ids = {(d.device_class, d.node) if d.canopen is None else d.canopen.node_id for d in bench.devices
+                if d.on_bus}
+    assert len(latest) == len(node_ids) and all(latest.values()), latest   # each device's last heartbeat: STOPPED
