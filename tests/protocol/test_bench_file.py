@@ -54,6 +54,12 @@ def test_good_bench_parses_with_spec_defaults():
     (("watchdog_timeout_s = 0.2", "watchdog_timeout_s = 0.01"), 18, "must exceed the host heartbeat"),
     (('name = "sma1"', 'name = "rod11"'), 15, "used twice"),
     (('role = "rod:1:1"', 'role = "rod:1:1"\ncolour = 3'), 11, "unknown key 'colour'"),
+    (('robot = "rod-driven"', 'robot = "rod-driven"\nrobto = 1'), 4, "bench: unknown key 'robto' (known: name,"),
+    (('preset = "yang-sma"', 'preset = "yang-sma"\n[host]\ncontrol_rate = 50'), 6,
+     "host: unknown key 'control_rate' (known: heartbeat_period_s, control_rate_hz"),
+    (('preset = "yang-sma"', 'preset = "yang-sma"\n[host]\ncontrol_rate_hz = nan'), 6,
+     "host.control_rate_hz: expected a number, got nan"),
+    (('name = "t"\n', ''), 1, "bench: missing required key 'name'"),
 ])
 def test_bad_bench_errors_name_file_line_and_field(change, line, words):
     with pytest.raises(FileError) as exc:
