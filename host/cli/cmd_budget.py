@@ -11,6 +11,8 @@ import argparse
 import json
 import sys
 
+from host.cli.errors import fail
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bench", required=True, help="bench file (benches/*.toml)")
@@ -44,23 +46,19 @@ def run(args: argparse.Namespace) -> int:
     from protocol.tomlfile import FileError
 
     if args.baud is not None and not 300 <= args.baud <= 20_000_000:
-        print(f"vsbench: error: --baud {args.baud} outside 300..20000000", file=sys.stderr)
-        return 2
+        return fail("budget", f"--baud {args.baud} outside 300..20000000")
     if args.bitrate is not None and not 10_000 <= args.bitrate <= 1_000_000:
-        print(f"vsbench: error: --bitrate {args.bitrate} outside 10000..1000000", file=sys.stderr)
-        return 2
+        return fail("budget", f"--bitrate {args.bitrate} outside 10000..1000000")
     try:
         bench = load_bench(args.bench, max_load=None)
     except FileError as exc:
-        print(f"vsbench: error: {exc}", file=sys.stderr)
-        return 2
+        return fail("budget", str(exc))
     if args.bitrate:
         bench = dataclasses.replace(bench, bitrate=args.bitrate)
     try:
         sdos = _arming_sdos(bench)
     except ValueError as exc:
-        print(f"vsbench: error: {exc}", file=sys.stderr)
-        return 2
+        return fail("budget", str(exc))
     budget = bench.budget()
     serial = bench.interface == "slcan" or args.baud is not None
     baud = args.baud or DEFAULT_SLCAN_BAUD
@@ -94,12 +92,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         budget.check(args.limit)
     except BusLoadError as exc:
-        print(f"vsbench: error: {exc}", file=sys.stderr)
+        print(f"vsbench budget: over the limit: {exc}", file=sys.stderr)
         rc = 1
     if serial:
         try:
             budget.check_line(baud, args.limit)
         except BusLoadError as exc:
-            print(f"vsbench: error: {exc}", file=sys.stderr)
+            print(f"vsbench budget: over the limit: {exc}", file=sys.stderr)
             rc = 1
     return rc

@@ -18,6 +18,8 @@ import argparse
 import re
 import sys
 
+from host.cli.errors import fail
+
 _SCHEDULER = re.compile(r"^tcp://[A-Za-z0-9_.\-\[\]:]+:\d{1,5}$")
 
 
@@ -35,28 +37,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _error(text: str) -> int:
-    print(f"vsbench campaign: error: {text}", file=sys.stderr)
-    return 2
-
-
 def run(args: argparse.Namespace) -> int:
     words = list(args.words)
     mode = "run"
     if words and words[0] in ("run", "fit"):
         mode = words.pop(0)
     if len(words) != 1:
-        return _error(f"expected one {'fit' if mode == 'fit' else 'campaign'} file, got {len(words)}: "
+        return fail("campaign", f"expected one {'fit' if mode == 'fit' else 'campaign'} file, got {len(words)}: "
                       f"{' '.join(words) or '(none)'}")
     if args.workers is not None and not 1 <= args.workers <= 512:
-        return _error(f"--workers {args.workers}: must be in 1..512")
+        return fail("campaign", f"--workers {args.workers}: must be in 1..512")
     if args.scheduler and args.workers is not None:
-        return _error("--workers starts a local cluster; with --scheduler the cluster's own workers run")
+        return fail("campaign", "--workers starts a local cluster; with --scheduler the cluster's own workers run")
     if args.scheduler and not _SCHEDULER.match(args.scheduler):
-        return _error(f"--scheduler {args.scheduler!r}: expected tcp://HOST:PORT")
+        return fail("campaign", f"--scheduler {args.scheduler!r}: expected tcp://HOST:PORT")
     if mode == "fit":
         if args.targets:
-            return _error("--targets lists a campaign file's targets; not with fit")
+            return fail("campaign", "--targets lists a campaign file's targets; not with fit")
         from host.campaign.fit_cli import run_fit
         return run_fit(words[0], args)
     return _run_campaign(words[0], args)
@@ -71,7 +68,7 @@ def _run_campaign(path: str, args) -> int:
     try:
         camp = load_campaign(path)
     except FileError as exc:
-        return _error(str(exc))
+        return fail("campaign", str(exc))
     if args.targets:
         print(f"# targets of campaign {camp.name}: bench {camp.bench_path}, sequence {camp.sequence_path}"
               + (f", preset {camp.catalog.preset_base[1]}" if camp.catalog.preset_base else ", no model preset"))
@@ -84,9 +81,9 @@ def _run_campaign(path: str, args) -> int:
         outcome = execute(camp, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                           plots=not args.no_plots)
     except CampaignDirError as exc:
-        return _error(str(exc))
+        return fail("campaign", str(exc))
     except OSError as exc:     # e.g. a scheduler that does not answer
-        return _error(f"cannot run the campaign: {exc}")
+        return fail("campaign", f"cannot run the campaign: {exc}")
     if not args.no_plots and outcome.rows:
         from host.campaign.plots import make_campaign_plots
         try:

@@ -17,6 +17,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from host.cli.errors import fail
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -97,20 +99,16 @@ def _serve(args) -> int:
 
     board_mod, build = _tools()
 
-    def usage(msg: str) -> int:
-        print(f"vsbench firmware run: error: {msg}", file=sys.stderr)
-        return 2
-
     names = None
     if args.devices is not None:
         names = [n.strip() for n in args.devices.split(",") if n.strip()]
         if not names:
-            return usage(f"--devices {args.devices!r}: no device names")
+            return fail("firmware run", f"--devices {args.devices!r}: no device names")
     try:
         bench = load_bench(args.bench)
         board = board_mod.board_from_bench(bench, names)
     except (FileError, board_mod.BoardError, OSError) as exc:
-        return usage(str(exc))
+        return fail("firmware run", str(exc))
     for reason in board.skipped:
         print(f"vsbench firmware run: not on the board: {reason}", file=sys.stderr)
     try:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from host.cli.errors import fail
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequence", help="sequence file (TOML)")
@@ -28,11 +30,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=float, default=600.0, help="give up on the host after S seconds")
 
 
-def _error(text: str) -> int:
-    print(f"vsbench hil: error: {text}", file=sys.stderr)
-    return 2
-
-
 def run(args: argparse.Namespace) -> int:
     import tempfile
     import tomllib
@@ -40,21 +37,21 @@ def run(args: argparse.Namespace) -> int:
 
     seq = Path(args.sequence)
     if not seq.is_file():
-        return _error(f"sequence file {seq} not found")
+        return fail("hil", f"sequence file {seq} not found")
     if args.bench:
         bench = Path(args.bench)
     else:
         try:
             rel = tomllib.loads(seq.read_text())["sequence"]["bench"]
         except (tomllib.TOMLDecodeError, KeyError, TypeError) as exc:
-            return _error(f"{seq}: no [sequence] bench to run against ({exc}); give --bench")
+            return fail("hil", f"{seq}: no [sequence] bench to run against ({exc}); give --bench")
         bench = (seq.parent / rel).resolve()
     if not bench.is_file():
-        return _error(f"bench file {bench} not found")
+        return fail("hil", f"bench file {bench} not found")
     if args.faults and not Path(args.faults).is_file():
-        return _error(f"faults file {args.faults} not found")
+        return fail("hil", f"faults file {args.faults} not found")
     if not args.timeout > 0:
-        return _error(f"--timeout {args.timeout}: must be > 0")
+        return fail("hil", f"--timeout {args.timeout}: must be > 0")
 
     from host.rundir import RunDirExistsError, check_not_recorded
 
@@ -62,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             check_not_recorded(Path(args.out) / "run", force=args.force)
         except RunDirExistsError as exc:
-            return _error(str(exc))
+            return fail("hil", str(exc))
 
     from hil.harness import HarnessError, open_link
     from hil.listener import Listener
@@ -72,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         link = open_link(args.interface)
     except Exception as exc:  # pytest's Skipped for a missing vcan0, OSError for a pty
-        return _error(f"cannot open a {args.interface} link: {exc}")
+        return fail("hil", f"cannot open a {args.interface} link: {exc}")
     ear = None
     try:
         if link.listenable:

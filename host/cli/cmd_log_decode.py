@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from host.cli.errors import fail
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="traffic log (.blf or .asc)")
@@ -28,8 +30,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             bench = load_bench(args.bench, max_load=None)
         except FileError as exc:
-            print(f"vsbench: error: {exc}", file=sys.stderr)
-            return 2
+            return fail("log decode", str(exc))
     total = bad = 0
     t0 = None
     try:
@@ -43,8 +44,7 @@ def run(args: argparse.Namespace) -> int:
             elif not args.errors_only:
                 print(f"{stamp} 0x{msg.arbitration_id:03X} {format_frame(frame)}")
     except LogFormatError as exc:
-        print(f"vsbench: error: {exc}", file=sys.stderr)
-        return 2
+        return fail("log decode", str(exc))
     except BrokenPipeError:
         return 0
     print(f"# {total} frames, {bad} not decodable", file=sys.stderr)

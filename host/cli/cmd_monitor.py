@@ -5,6 +5,7 @@ import argparse
 import sys
 
 from host.cli.bus_args import add_bus_arguments, bus_config_from_args
+from host.cli.errors import fail
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,8 +20,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         cfg = bus_config_from_args(args)
     except TransportError as exc:
-        print(f"vsbench: error: {exc}", file=sys.stderr)
-        return 2
+        return fail("monitor", str(exc))
     from host.monitor import Monitor
 
     return Monitor(cfg, plain=args.plain or not sys.stdout.isatty()).run(args.duration)

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from host.cli.errors import fail
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -23,8 +25,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         page = summary_page(args.run_dir)
     except ReportError as exc:
-        print(f"vsbench report: error: {exc}", file=sys.stderr)
-        return 2
+        return fail("report", str(exc))
     if not args.no_plots:
         from host.rundir.plots import make_plots
         make_plots(args.run_dir)

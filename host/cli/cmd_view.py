@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from host.cli.errors import fail
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run", metavar="DIR", help="replay this run directory")
@@ -26,20 +28,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=None, help="serve this many seconds, then exit")
 
 
-def _error(text: str) -> int:
-    print(f"vsbench view: error: {text}", file=sys.stderr)
-    return 2
-
-
 def run(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
-        return _error(f"--port {args.port}: must be in [0, 65535]")
+        return fail("view", f"--port {args.port}: must be in [0, 65535]")
     if args.duration is not None and args.duration <= 0:
-        return _error(f"--duration {args.duration:g}: must be > 0")
+        return fail("view", f"--duration {args.duration:g}: must be > 0")
     if args.run and args.interface:
-        return _error("--run replays a directory; --interface watches a bus: give one of them")
+        return fail("view", "--run replays a directory; --interface watches a bus: give one of them")
     if not args.run and not (args.bench and args.interface and args.channel):
-        return _error("give --run DIR, or --bench FILE --interface I --channel C")
+        return fail("view", "give --run DIR, or --bench FILE --interface I --channel C")
     closers = []
     from host.cli.view_plant import install as install_plant_builder
 
@@ -50,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             source = RunReplay.open(args.run, args.bench)
         except ReplayError as exc:
-            return _error(str(exc))
+            return fail("view", str(exc))
     else:
         from host.view.watch import BusWatcher
         from protocol.bench_file import load_bench
@@ -61,15 +58,15 @@ def run(args: argparse.Namespace) -> int:
         try:
             bench = load_bench(args.bench)
         except FileError as exc:
-            return _error(str(exc))
+            return fail("view", str(exc))
         try:
             cfg = BusConfig(args.interface, args.channel, bitrate=args.bitrate or bench.bitrate,
                             port=args.udp_port or DEFAULT_UDP_PORT)
             bus = open_bus(cfg)
         except TransportError as exc:
-            return _error(str(exc))
+            return fail("view", str(exc))
         except Exception as exc:
-            return _error(f"cannot open {args.interface} {args.channel}: {exc}")
+            return fail("view", f"cannot open {args.interface} {args.channel}: {exc}")
         source = BusWatcher(bench, bus, RealClock()).start()
         closers += [source.close, bus.shutdown]
     from host.view.server import ViewServer
@@ -80,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         for close in closers:
             close()
-        return _error(f"cannot serve on {args.host}:{args.port}: {exc.strerror or exc}")
+        return fail("view", f"cannot serve on {args.host}:{args.port}: {exc.strerror or exc}")
     closers.insert(0, server.close)
     print(f"view on {server.url}", flush=True)
     if server.token_everywhere:
