@@ -14,15 +14,8 @@ from x about z); optional ``twist_rate`` (rad/m, helical route) and ``s_end`` (m
 from __future__ import annotations
 
 import argparse
-import math
-import re
 
 from host.cli.solve_common import UsageError, add_common_arguments, guarded, parse_floats, run_solve_command
-
-REQUIRED = ("length", "diameter", "youngs_modulus", "shear_modulus", "density", "gravity", "tendon_model")
-OPTIONAL = ("n_steps", "rod_model", "tip_moment_frame", "name")
-TENDON_REQUIRED = ("offset", "angle")
-TENDON_OPTIONAL = ("twist_rate", "s_end", "name")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,129 +31,70 @@ class RobotFileError(UsageError):
     """A robot file is wrong; the message starts with ``file:line:``."""
 
 
-def _key_line(text: str, key: str, start_line: int = 1, end_line: int | None = None) -> int:
-    """Line (1-based) of ``key = ...`` between start_line and end_line, else start_line."""
-    pattern = re.compile(rf"^\s*{re.escape(key)}\s*=")
-    lines = text.splitlines()
-    stop = len(lines) if end_line is None else min(end_line, len(lines))
-    for i in range(max(start_line, 1) - 1, stop):
-        if pattern.match(lines[i]):
-            return i + 1
-    return start_line
+def robot_keys() -> dict:
+    """The keys of a robot file (:mod:`protocol.toml_table`): rod, tendon model and its ``[[tendons]]``."""
+    from models.tendon import TENDON_MODELS
+    from protocol.toml_table import Key
+
+    positive = {"lo": 0.0, "lo_open": True}
+    tendon = {
+        "offset": Key("number", unit="m", lo=0.0, help="tendon distance from the backbone"),
+        "angle": Key("number", unit="rad", help="from x about z"),
+        "twist_rate": Key("number", 0.0, unit="rad/m", help="helical route"),
+        "s_end": Key("number", None, unit="m", **positive, help="arc length where the tendon ends"),
+        "name": Key("any", None),
+    }
+    return {
+        "length": Key("number", unit="m", **positive),
+        "diameter": Key("number", unit="m", **positive, help="solid circular backbone"),
+        "youngs_modulus": Key("number", unit="Pa", **positive),
+        "shear_modulus": Key("number", unit="Pa", **positive),
+        "density": Key("number", unit="kg/m^3", lo=0.0),
+        "gravity": Key("numbers", unit="m/s^2", length=3, help="[gx, gy, gz] in the base frame"),
+        "tendon_model": Key("text", choices=TENDON_MODELS),
+        "n_steps": Key("int", 100, lo=1, hi=100_000),
+        "rod_model": Key("text", "cosserat", choices=("cosserat", "kirchhoff")),
+        "tip_moment_frame": Key("text", "global", choices=("global", "follower")),
+        "name": Key("text", None),
+        "tendons": Key("tables", keys=tendon, help="at least one [[tendons]] table (offset, angle)"),
+    }
 
 
-def _table_spans(text: str, header: str) -> list[tuple[int, int]]:
-    """(first line, last line) of each ``[[header]]`` table, 1-based."""
-    lines = text.splitlines()
-    starts = [i + 1 for i, ln in enumerate(lines) if re.match(rf"^\s*\[\[\s*{re.escape(header)}\s*\]\]", ln)]
-    spans = []
-    for k, s in enumerate(starts):
-        nxt = [i + 1 for i, ln in enumerate(lines) if i + 1 > s and re.match(r"^\s*\[", ln)]
-        spans.append((s, (nxt[0] - 1) if nxt else len(lines)))
-    return spans
+def _route(doc, i: int, t: dict, length: float, model: str):
+    """The :class:`models.tendon.TendonRoute` of the checked ``[[tendons]]`` table ``i``."""
+    from models.tendon import TendonRoute
+    from protocol.toml_table import fail
+
+    s_end = t["s_end"]
+    if s_end is not None and s_end > length:
+        raise fail(doc, ("tendons", i, "s_end"), f"tendons[{i}].s_end: {s_end:g} m is beyond the rod length "
+                                                 f"{length:g} m")
+    if s_end is not None and model == "tip-moment" and s_end < length:
+        raise fail(doc, ("tendons", i, "s_end"), f"tendons[{i}].s_end: the tip-moment model needs tendons "
+                                                 f"terminated at the tip")
+    return TendonRoute(offset=t["offset"], angle=t["angle"], twist_rate=t["twist_rate"], s_end=s_end,
+                       name=str(t["name"] if t["name"] is not None else f"T{i + 1}"))
 
 
-def _number(value, where: str, name: str, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise RobotFileError(f"{where}: {name} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise RobotFileError(f"{where}: {name} must be finite, got {value!r}")
-    if positive and not v > 0.0:
-        raise RobotFileError(f"{where}: {name} must be > 0, got {value!r}")
-    if nonneg and v < 0.0:
-        raise RobotFileError(f"{where}: {name} must be >= 0, got {value!r}")
-    return v
-
-
-def parse_robot_text(text: str, path: str = "<robot>"):  # noqa: C901 (flat key-by-key parser of the robot text format)
+def parse_robot_text(text: str, path: str = "<robot>"):
     """A :class:`models.tendon.TendonRobot` from TOML text; :class:`RobotFileError` names file:line."""
-    import tomllib
-
     from models.cosserat import RodProperties
-    from models.tendon import TENDON_MODELS, TendonRobot, TendonRoute
+    from models.tendon import TendonRobot
+    from protocol.toml_table import check_table, fail
+    from protocol.tomlfile import FileError, TomlFile
 
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"at line (\d+)", str(exc))
-        line = m.group(1) if m else "1"
-        raise RobotFileError(f"{path}:{line}: invalid TOML: {exc}") from None
-
-    def at(key: str) -> str:
-        return f"{path}:{_key_line(text, key)}"
-
-    for key in data:
-        if key not in REQUIRED + OPTIONAL + ("tendons",):
-            raise RobotFileError(f"{at(key)}: unknown key {key!r} (known: {', '.join(REQUIRED + OPTIONAL)}, "
-                                 "[[tendons]])")
-    for key in REQUIRED:
-        if key not in data:
-            raise RobotFileError(f"{path}:1: missing required key {key!r}")
-    length = _number(data["length"], at("length"), "length", positive=True)
-    diameter = _number(data["diameter"], at("diameter"), "diameter", positive=True)
-    E = _number(data["youngs_modulus"], at("youngs_modulus"), "youngs_modulus", positive=True)
-    G = _number(data["shear_modulus"], at("shear_modulus"), "shear_modulus", positive=True)
-    rho = _number(data["density"], at("density"), "density", nonneg=True)
-    gravity = data["gravity"]
-    if not isinstance(gravity, list) or len(gravity) != 3:
-        raise RobotFileError(f"{at('gravity')}: gravity must be [gx, gy, gz] in m/s^2, got {gravity!r}")
-    gravity = [_number(g, at("gravity"), "gravity component") for g in gravity]
-    model = data["tendon_model"]
-    if model not in TENDON_MODELS:
-        raise RobotFileError(f"{at('tendon_model')}: tendon_model must be one of "
-                             f"{', '.join(repr(m) for m in TENDON_MODELS)}, got {model!r}")
-    n_steps = data.get("n_steps", 100)
-    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or not (1 <= n_steps <= 100000):
-        raise RobotFileError(f"{at('n_steps')}: n_steps must be an integer in 1..100000, got {n_steps!r}")
-    rod_model = data.get("rod_model", "cosserat")
-    if rod_model not in ("cosserat", "kirchhoff"):
-        raise RobotFileError(f"{at('rod_model')}: rod_model must be 'cosserat' or 'kirchhoff', got {rod_model!r}")
-    frame = data.get("tip_moment_frame", "global")
-    if frame not in ("global", "follower"):
-        raise RobotFileError(f"{at('tip_moment_frame')}: tip_moment_frame must be 'global' or 'follower', "
-                             f"got {frame!r}")
-    name = data.get("name", path)
-    if not isinstance(name, str):
-        raise RobotFileError(f"{at('name')}: name must be a string")
-    tendons_raw = data.get("tendons")
-    spans = _table_spans(text, "tendons")
-    if not isinstance(tendons_raw, list) or not tendons_raw:
-        raise RobotFileError(f"{path}:1: at least one [[tendons]] table (offset, angle) is required")
-    routes = []
-    for i, t in enumerate(tendons_raw):
-        first, last = spans[i] if i < len(spans) else (1, None)
-
-        def tat(key: str) -> str:
-            return f"{path}:{_key_line(text, key, first, last)}"
-
-        if not isinstance(t, dict):
-            raise RobotFileError(f"{path}:{first}: tendons must be [[tendons]] tables")
-        for key in t:
-            if key not in TENDON_REQUIRED + TENDON_OPTIONAL:
-                raise RobotFileError(f"{tat(key)}: unknown key {key!r} in tendon {i + 1} "
-                                     f"(known: {', '.join(TENDON_REQUIRED + TENDON_OPTIONAL)})")
-        for key in TENDON_REQUIRED:
-            if key not in t:
-                raise RobotFileError(f"{path}:{first}: tendon {i + 1} lacks {key!r}")
-        offset = _number(t["offset"], tat("offset"), "offset", nonneg=True)
-        if offset >= 0.5 * length and offset > 0.0:
-            pass  # large offsets are allowed (discs may be wide); the solver checks geometry
-        angle = _number(t["angle"], tat("angle"), "angle")
-        twist = _number(t.get("twist_rate", 0.0), tat("twist_rate"), "twist_rate")
-        s_end = t.get("s_end")
-        if s_end is not None:
-            s_end = _number(s_end, tat("s_end"), "s_end", positive=True)
-            if s_end > length:
-                raise RobotFileError(f"{tat('s_end')}: s_end {s_end} m is beyond the rod length {length} m")
-            if model == "tip-moment" and s_end < length:
-                raise RobotFileError(f"{tat('s_end')}: the tip-moment model needs tendons terminated at the tip")
-        routes.append(TendonRoute(offset=offset, angle=angle, twist_rate=twist, s_end=s_end,
-                                  name=str(t.get("name", f"T{i + 1}"))))
-    rod = RodProperties.circular(length=length, diameter=diameter, youngs_modulus=E, shear_modulus=G,
-                                 density=rho, gravity=tuple(gravity))
-    return TendonRobot(rod=rod, tendons=tuple(routes), tendon_model=model, tip_moment_frame=frame,
-                       rod_model=rod_model, n_steps=n_steps, name=name)
+        doc = TomlFile.parse(text, path)
+        v = check_table(doc, (), doc.data, robot_keys())
+        if not v["tendons"]:
+            raise fail(doc, ("tendons",), "tendons: at least one [[tendons]] table (offset, angle) is required")
+        routes = tuple(_route(doc, i, t, v["length"], v["tendon_model"]) for i, t in enumerate(v["tendons"]))
+    except FileError as exc:
+        raise RobotFileError(str(exc)) from None
+    rod = RodProperties.circular(length=v["length"], diameter=v["diameter"], youngs_modulus=v["youngs_modulus"],
+                                 shear_modulus=v["shear_modulus"], density=v["density"], gravity=v["gravity"])
+    return TendonRobot(rod=rod, tendons=routes, tendon_model=v["tendon_model"], tip_moment_frame=v["tip_moment_frame"],
+                       rod_model=v["rod_model"], n_steps=v["n_steps"], name=v["name"] if v["name"] else path)
 
 
 def load_robot(path: str):

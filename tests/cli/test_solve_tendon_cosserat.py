@@ -71,14 +71,18 @@ def test_robot_file_arc_and_tip_force(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("edit, line, words", [
-    (lambda t: t.replace("diameter = 1.2e-3", "diameter = -1"), 3, "diameter must be > 0"),
+    (lambda t: t.replace("diameter = 1.2e-3", "diameter = -1"), 3, "diameter: -1 m must be > 0 m"),
     (lambda t: t.replace('tendon_model = "distributed"', 'tendon_model = "magic"'), 8, "tendon_model"),
-    (lambda t: t.replace("angle = 3.141592653589793", "angle = \"pi\""), 16, "angle must be a number"),
+    (lambda t: t.replace("angle = 3.141592653589793", "angle = \"pi\""), 16,
+     "tendons[1].angle: expected a number (rad), got 'pi'"),
     (lambda t: t.replace("gravity = [0.0, 0.0, 0.0]", "gravity = [0.0, 0.0]"), 7, "gravity"),
     (lambda t: t.replace("density = 7850", "density = 7850\ncolour = \"red\""), 7, "unknown key 'colour'"),
     (lambda t: t.replace("offset = 0.006\nangle = 0.0", "offset = 0.006\nangle = 0.0\nspeed = 1"), 13,
      "unknown key 'speed'"),
-    (lambda t: t.replace("length = 0.3\n", "length = = 0.3\n"), 2, "invalid TOML"),
+    (lambda t: t.replace("length = 0.3\n", "length = = 0.3\n"), 2, "TOML syntax error"),
+    (lambda t: t.replace("angle = 0.0\n", ""), 10, "tendons[0]: missing required key 'angle'"),
+    (lambda t: t.replace("density = 7850", "density = nan"), 6, "density: expected a number (kg/m^3), got nan"),
+    (lambda t: t.replace("angle = 0.0\n", "angle = 0.0\ns_end = 0.5\n"), 13, "s_end: 0.5 m is beyond the rod length"),
 ])
 def test_bad_robot_files_name_file_and_line(tmp_path, capsys, edit, line, words):
     path = tmp_path / "bad.toml"
