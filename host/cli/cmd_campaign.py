@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
         mode = words.pop(0)
     if len(words) != 1:
         return fail("campaign", f"expected one {'fit' if mode == 'fit' else 'campaign'} file, got {len(words)}: "
-                      f"{' '.join(words) or '(none)'}")
+                                f"{' '.join(words) or '(none)'}")
     if args.workers is not None and not 1 <= args.workers <= 512:
         return fail("campaign", f"--workers {args.workers}: must be in 1..512")
     if args.scheduler and args.workers is not None:
