@@ -43,13 +43,32 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from host.campaign.targets import Catalog, build_catalog
+from protocol.toml_table import Key, check_table, check_value
 from protocol.tomlfile import FileError, TomlFile
 
-_CAMPAIGN_KEYS = ("name", "description", "sequence", "bench", "seeds", "metrics", "vary", "sample", "faults")
-_VARY_KEYS = ("target", "values")
-DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("mu", "sigma")}
-_SAMPLE_KEYS = ("target", "distribution", "samples", "seed", "low", "high", "mean", "std", "mu", "sigma")
 MAX_POINTS = 100_000     # a bound on one campaign's runs (a typo such as samples = 1e6 is refused, not queued)
+_SEED = Key("int", lo=0, hi=2 ** 63 - 1)
+_CAMPAIGN_KEYS = {
+    "name": Key("text", help="the campaign's name, without '/'"),
+    "description": Key("any", ""),
+    "sequence": Key("text", help="path of the sequence file, relative to this file"),
+    "bench": Key("text", None, help="path of the bench file, relative to this file"),
+    "seeds": Key("any", [0], help="simulator seeds, integers"),
+    "metrics": Key("any", None, help="summary metrics to tabulate"),
+    "vary": Key("tables", [], help="[[campaign.vary]] grid axes"),
+    "sample": Key("tables", [], help="[[campaign.sample]] Monte Carlo axes"),
+    "faults": Key("table", None, help="[campaign.faults]: the fault plan"),
+}
+_TARGET = Key("text", help="a dotted path; vsbench campaign --targets FILE lists them")
+_VARY_KEYS = {"target": _TARGET, "values": Key("any", help="the axis' values")}
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("mu", "sigma")}
+_SAMPLE_KEYS = {
+    "target": _TARGET,
+    "distribution": Key("text", choices=tuple(DISTRIBUTIONS)),
+    "samples": Key("int", lo=1, hi=MAX_POINTS, help="how many values to draw"),
+    "seed": Key("int", lo=_SEED.lo, hi=_SEED.hi, help="the sampling seed: the same file draws the same values"),
+    **{p: Key("number", None) for params in DISTRIBUTIONS.values() for p in params},
+}
 
 
 @dataclass(frozen=True)
@@ -151,64 +170,15 @@ def code_version() -> str:
         return "vsbench (unknown version)"
 
 
-def _num(doc: TomlFile, kp: tuple, v, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise doc.error(kp, f"{what}: expected a finite number, got {v!r}")
-    return float(v)
-
-
-def _int(doc: TomlFile, kp: tuple, v, what: str, lo: int, hi: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-        raise doc.error(kp, f"{what}: expected an integer in [{lo}, {hi}], got {v!r}")
-    return v
-
-
-def _unknown(doc: TomlFile, table: dict, kp: tuple, known: tuple, what: str) -> None:
-    for k in table:
-        if k not in known:
-            raise doc.error((*kp, k), f"{what}: unknown key {k!r} (known: {', '.join(known)})")
-
-
-# noqa reason (C901): flat field-by-field validation of the campaign file, one error message per field
-def load_campaign(path: str | Path, version: str | None = None) -> Campaign:  # noqa: C901
+def load_campaign(path: str | Path, version: str | None = None) -> Campaign:
     """Parse and validate a campaign file and every point it makes; FileError ``path:line: ...``."""
-
     from host.sequence import load_sequence
 
     doc = TomlFile.load(path)
-    data = doc.data
-    for k in data:
-        if k != "campaign":
-            raise doc.error((k,), f"unknown section {k!r} (a campaign file holds one [campaign] table)")
-    c = data.get("campaign")
-    if not isinstance(c, dict):
-        raise FileError(doc.path, 1, "missing [campaign] table (name, sequence, seeds)")
-    _unknown(doc, c, ("campaign",), _CAMPAIGN_KEYS, "campaign")
-    name = c.get("name")
-    if not isinstance(name, str) or not name or "/" in name:
-        raise doc.error(("campaign", "name") if "name" in c else ("campaign",),
-                        f"campaign.name: expected a non-empty name without '/', got {name!r}")
-    here = Path(doc.path).parent
-    seq_rel = c.get("sequence")
-    if not isinstance(seq_rel, str) or not seq_rel:
-        raise doc.error(("campaign", "sequence") if "sequence" in c else ("campaign",),
-                        "campaign.sequence: missing (path of the sequence file, relative to this file)")
-    seq_path = here / seq_rel
-    if not seq_path.is_file():
-        raise doc.error(("campaign", "sequence"), f"campaign.sequence: {seq_path} not found")
-    bench_path = None
-    if "bench" in c:
-        if not isinstance(c["bench"], str) or not (here / c["bench"]).is_file():
-            raise doc.error(("campaign", "bench"), f"campaign.bench: {here / str(c['bench'])} not found")
-        bench_path = here / c["bench"]
-    seeds = c.get("seeds", [0])
-    if not isinstance(seeds, list) or not seeds:
-        raise doc.error(("campaign", "seeds"), f"campaign.seeds: expected a non-empty list of integers, got {seeds!r}")
-    for s in seeds:
-        _int(doc, ("campaign", "seeds"), s, "campaign.seeds", 0, 2 ** 63 - 1)
-    if len(set(seeds)) != len(seeds):
-        raise doc.error(("campaign", "seeds"), "campaign.seeds: a seed is listed twice")
-    metrics = c.get("metrics")
+    c = _campaign_table(doc)
+    seq_path, bench_path = _campaign_files(doc, c)
+    seeds = _seeds(doc, c["seeds"])
+    metrics = c["metrics"]
     if metrics is not None and (not isinstance(metrics, list) or not metrics or
                                 not all(isinstance(m, str) and m for m in metrics)):
         raise doc.error(("campaign", "metrics"), f"campaign.metrics: expected a non-empty list of metric names, "
@@ -220,100 +190,125 @@ def load_campaign(path: str | Path, version: str | None = None) -> Campaign:  # 
         raise FileError(
             exc.path, exc.line, f"{exc.detail} (the sequence of campaign {doc.where(('campaign', 'sequence'))})"
         ) from None
-    bench_path = Path(bench.source.path)
-    faults = c.get("faults")
-    if faults is not None and not isinstance(faults, dict):
-        raise doc.error(("campaign", "faults"), "campaign.faults: expected a table ([campaign.faults])")
+    faults = c["faults"]
     seq_doc = TomlFile.load(seq_path)
-    catalog = build_catalog(bench, seq_doc.data, faults if faults is not None else bench.faults)
-    seen_targets: dict[str, str] = {}
-
-    def target_of(kp: tuple, table: dict, what: str) -> str:
-        t = table.get("target")
-        if not isinstance(t, str) or not t:
-            raise doc.error(
-                kp if "target" not in table else (*kp, "target"),
-                f"{what}: missing target (a dotted path; vsbench campaign --targets FILE lists them)",
-            )
-        if t not in catalog.targets:
-            near = catalog.nearest(t)
-            hint = f" (nearest: {', '.join(near)})" if near else ""
-            raise doc.error((*kp, "target"), f"{what}: unknown target {t!r}{hint}")
-        if t in seen_targets:
-            raise doc.error((*kp, "target"), f"{what}: target {t!r} already varied at {seen_targets[t]}")
-        seen_targets[t] = doc.where((*kp, "target"))
-        return t
-
-    vary = []
-    raw_vary = c.get("vary", [])
-    if not isinstance(raw_vary, list):
-        raise doc.error(("campaign", "vary"), "campaign.vary: expected [[campaign.vary]] tables")
-    for i, a in enumerate(raw_vary):
-        kp = ("campaign", "vary", i)
-        what = f"campaign.vary[{i}]"
-        _unknown(doc, a, kp, _VARY_KEYS, what)
-        t = target_of(kp, a, what)
-        values = a.get("values")
-        if not isinstance(values, list):
-            raise doc.error(
-                (*kp, "values") if "values" in a else kp, f"{what}: values: expected a list, got {values!r}"
-            )
-        if not values:
-            raise doc.error((*kp, "values"), f"{what}: values: empty axis (give at least one value)")
-        if any(isinstance(v, (dict,)) for v in values):
-            raise doc.error((*kp, "values"), f"{what}: values: expected numbers, strings or booleans")
-        if len({json.dumps(v) for v in values}) != len(values):
-            raise doc.error((*kp, "values"), f"{what}: values: a value is listed twice")
-        vary.append(Axis(t, tuple(values), doc.where(kp)))
-    sample = []
-    raw_sample = c.get("sample", [])
-    if not isinstance(raw_sample, list):
-        raise doc.error(("campaign", "sample"), "campaign.sample: expected [[campaign.sample]] tables")
-    for i, a in enumerate(raw_sample):
-        kp = ("campaign", "sample", i)
-        what = f"campaign.sample[{i}]"
-        _unknown(doc, a, kp, _SAMPLE_KEYS, what)
-        t = target_of(kp, a, what)
-        dist = a.get("distribution")
-        if dist not in DISTRIBUTIONS:
-            raise doc.error((*kp, "distribution") if "distribution" in a else kp,
-                            f"{what}: distribution: {dist!r} is not one of {', '.join(DISTRIBUTIONS)}")
-        params = {}
-        for p in DISTRIBUTIONS[dist]:
-            if p not in a:
-                raise doc.error(kp, f"{what}: a {dist} distribution needs {' and '.join(DISTRIBUTIONS[dist])}; "
-                                    f"missing {p}")
-            params[p] = _num(doc, (*kp, p), a[p], f"{what}: {p}")
-        for p in a:
-            if p in _SAMPLE_KEYS[4:] and p not in params:
-                raise doc.error((*kp, p), f"{what}: {p} is not a parameter of a {dist} distribution "
-                                          f"({', '.join(DISTRIBUTIONS[dist])})")
-        if dist == "uniform" and not params["low"] < params["high"]:
-            raise doc.error(
-                (*kp, "high"), f"{what}: uniform: high {params['high']:g} must exceed low {params['low']:g}"
-            )
-        for p in ("std", "sigma"):
-            if p in params and not params[p] > 0:
-                raise doc.error((*kp, p), f"{what}: {p} {params[p]:g} must be positive")
-        if "samples" not in a:
-            raise doc.error(kp, f"{what}: missing samples (how many values to draw)")
-        n = _int(doc, (*kp, "samples"), a["samples"], f"{what}: samples", 1, MAX_POINTS)
-        if "seed" not in a:
-            raise doc.error(kp, f"{what}: missing seed (the sampling seed: the same file draws the same values)")
-        seed = _int(doc, (*kp, "seed"), a["seed"], f"{what}: seed", 0, 2 ** 63 - 1)
-        if sample and n != sample[0].samples:
-            raise doc.error((*kp, "samples"), f"{what}: samples {n} differs from the {sample[0].samples} of "
-                                              f"{sample[0].where} (sample axes are drawn jointly)")
-        sample.append(SampleAxis(t, dist, params, n, seed, doc.where(kp)))
+    targets = _Targets(doc, build_catalog(bench, seq_doc.data, faults if faults is not None else bench.faults))
+    vary = [_vary_axis(doc, i, a, targets) for i, a in enumerate(c["vary"])]
+    sample: list[SampleAxis] = []
+    for i, a in enumerate(c["sample"]):
+        sample.append(_sample_axis(doc, i, a, targets, sample[0] if sample else None))
     total = math.prod(len(a.values) for a in vary) * (sample[0].samples if sample else 1) * len(seeds)
     if total > MAX_POINTS:
         raise doc.error(("campaign",), f"campaign: {total} runs exceed the {MAX_POINTS} a campaign may hold")
-    camp = Campaign(name=name, description=str(c.get("description", "")), path=doc.path, sequence_path=str(seq_path),
-                    bench_path=str(bench_path), seeds=tuple(seeds), metrics=tuple(metrics) if metrics else None,
-                    vary=tuple(vary), sample=tuple(sample), faults=faults, catalog=catalog,
+    camp = Campaign(name=c["name"], description=str(c["description"]), path=doc.path, sequence_path=str(seq_path),
+                    bench_path=bench.source.path, seeds=tuple(seeds), metrics=tuple(metrics) if metrics else None,
+                    vary=tuple(vary), sample=tuple(sample), faults=faults, catalog=targets.catalog,
                     code_version=version if version is not None else code_version())
     camp.points = _resolve_points(camp, doc, bench, seq_doc)
     return camp
+
+
+def _campaign_table(doc: TomlFile) -> dict:
+    """The checked ``[campaign]`` table (the file's only one)."""
+    for k in doc.data:
+        if k != "campaign":
+            raise doc.error((k,), f"unknown section {k!r} (a campaign file holds one [campaign] table)")
+    if not isinstance(doc.data.get("campaign"), dict):
+        raise FileError(doc.path, 1, "missing [campaign] table (name, sequence, seeds)")
+    c = check_table(doc, ("campaign",), doc.data["campaign"], _CAMPAIGN_KEYS)
+    if "/" in c["name"]:
+        raise doc.error(("campaign", "name"), f"campaign.name: expected a non-empty name without '/', "
+                                              f"got {c['name']!r}")
+    return c
+
+
+def _campaign_files(doc: TomlFile, c: dict) -> tuple[Path, Path | None]:
+    """The sequence file and the optional bench file, relative to the campaign file; both must exist."""
+    here = Path(doc.path).parent
+    seq_path = here / c["sequence"]
+    if not seq_path.is_file():
+        raise doc.error(("campaign", "sequence"), f"campaign.sequence: {seq_path} not found")
+    bench_path = None
+    if c["bench"] is not None:
+        bench_path = here / c["bench"]
+        if not bench_path.is_file():
+            raise doc.error(("campaign", "bench"), f"campaign.bench: {bench_path} not found")
+    return seq_path, bench_path
+
+
+def _seeds(doc: TomlFile, seeds) -> list[int]:
+    """``campaign.seeds``: a non-empty list of distinct integers >= 0."""
+    if not isinstance(seeds, list) or not seeds:
+        raise doc.error(("campaign", "seeds"), f"campaign.seeds: expected a non-empty list of integers, got {seeds!r}")
+    for s in seeds:
+        check_value(doc, ("campaign", "seeds"), "campaign.seeds", s, _SEED)
+    if len(set(seeds)) != len(seeds):
+        raise doc.error(("campaign", "seeds"), "campaign.seeds: a seed is listed twice")
+    return seeds
+
+
+class _Targets:
+    """The targets a campaign may vary: each known to the catalog, and each varied by one axis only."""
+
+    def __init__(self, doc: TomlFile, catalog: Catalog) -> None:
+        self.doc, self.catalog, self.seen = doc, catalog, {}
+
+    def take(self, kp: tuple, target: str, what: str) -> str:
+        if target not in self.catalog.targets:
+            near = self.catalog.nearest(target)
+            hint = f" (nearest: {', '.join(near)})" if near else ""
+            raise self.doc.error((*kp, "target"), f"{what}: unknown target {target!r}{hint}")
+        if target in self.seen:
+            raise self.doc.error((*kp, "target"), f"{what}: target {target!r} already varied at {self.seen[target]}")
+        self.seen[target] = self.doc.where((*kp, "target"))
+        return target
+
+
+def _vary_axis(doc: TomlFile, i: int, raw: dict, targets: _Targets) -> Axis:
+    """One ``[[campaign.vary]]``: a target and its distinct values (numbers, strings or booleans)."""
+    kp = ("campaign", "vary", i)
+    what = f"campaign.vary[{i}]"
+    a = check_table(doc, kp, raw, _VARY_KEYS, what)
+    t = targets.take(kp, a["target"], what)
+    values = a["values"]
+    if not isinstance(values, list):
+        raise doc.error((*kp, "values"), f"{what}: values: expected a list, got {values!r}")
+    if not values:
+        raise doc.error((*kp, "values"), f"{what}: values: empty axis (give at least one value)")
+    if any(isinstance(v, (dict,)) for v in values):
+        raise doc.error((*kp, "values"), f"{what}: values: expected numbers, strings or booleans")
+    if len({json.dumps(v) for v in values}) != len(values):
+        raise doc.error((*kp, "values"), f"{what}: values: a value is listed twice")
+    return Axis(t, tuple(values), doc.where(kp))
+
+
+def _sample_axis(doc: TomlFile, i: int, raw: dict, targets: _Targets, first: SampleAxis | None) -> SampleAxis:
+    """One ``[[campaign.sample]]``: its distribution's parameters, and as many samples as the ``first`` axis."""
+    kp = ("campaign", "sample", i)
+    what = f"campaign.sample[{i}]"
+    a = check_table(doc, kp, raw, _SAMPLE_KEYS, what)
+    t = targets.take(kp, a["target"], what)
+    dist = a["distribution"]
+    params = {}
+    for p in DISTRIBUTIONS[dist]:
+        if a[p] is None:
+            raise doc.error(kp, f"{what}: a {dist} distribution needs {' and '.join(DISTRIBUTIONS[dist])}; "
+                                f"missing {p}")
+        params[p] = a[p]
+    for p in (p for ps in DISTRIBUTIONS.values() for p in ps):
+        if p in raw and p not in params:
+            raise doc.error((*kp, p), f"{what}: {p} is not a parameter of a {dist} distribution "
+                                      f"({', '.join(DISTRIBUTIONS[dist])})")
+    if dist == "uniform" and not params["low"] < params["high"]:
+        raise doc.error((*kp, "high"), f"{what}: uniform: high {params['high']:g} must exceed low {params['low']:g}")
+    for p in ("std", "sigma"):
+        if p in params and not params[p] > 0:
+            raise doc.error((*kp, p), f"{what}: {p} {params[p]:g} must be positive")
+    n = a["samples"]
+    if first is not None and n != first.samples:
+        raise doc.error((*kp, "samples"), f"{what}: samples {n} differs from the {first.samples} of "
+                                          f"{first.where} (sample axes are drawn jointly)")
+    return SampleAxis(t, dist, params, n, a["seed"], doc.where(kp))
 
 
 def _resolve_points(camp: Campaign, doc: TomlFile, bench, seq_doc: TomlFile) -> list[RunPoint]:
