@@ -30,6 +30,49 @@ def test_tension_step_switches_gains_at_the_threshold_and_settles_within_the_noi
     assert abs(m["steady_state_error_n"]) <= 2 * m["loadcell_noise_std_n"]
 
 
+def test_paper_002_comparison_zn_fitted_to_70_s_and_the_two_stage_rise_predicted(tmp_path):
+    """examples/isbister-pid-comparison.toml (the stepper output read as a step rate, one scale fitted on
+    the ZN run): the ZN rise is the fitted 70 s; the two-stage rise is a prediction, and it must be what the
+    reduced loop dT/dt = K u (host.control.step_rate_plant, an independent re-implementation of the loop
+    with the output at its limit) predicts at the K of the simulator's own ZN rise, which misses the paper's
+    25 s by more than the acceptance's 20 % (docs/validation/control.md explains why).  The validation
+    page's simulator rows must print these numbers."""
+    from host.control.step_rate_plant import OUTPUT_LIMIT, PAPER_TWO_STAGE_RISE_S, PAPER_ZN_RISE_S, STEP_N, simulate
+
+    out = tmp_path / "run"
+    m = run_example("isbister-pid-comparison", out, "--no-plots")["metrics"]
+    assert m["zn_output"] == m["two_stage_output"] == "velocity"
+    zn, two = m["zn_rise_time_s"], m["two_stage_rise_time_s"]
+    assert zn == pytest.approx(PAPER_ZN_RISE_S, rel=0.10)                      # fitted (in-sample)
+    k = 0.8 * STEP_N / (OUTPUT_LIMIT * zn)                 # the reduced loop's K for the simulator's ZN rise
+    reduced_zn = simulate("zn", k, duration_s=200.0, rate_hz=20.0).rise_time_s
+    reduced_two = simulate("two_stage", k, duration_s=200.0, rate_hz=20.0).rise_time_s
+    assert reduced_zn == pytest.approx(zn, rel=0.02)                           # the reduced loop is this loop
+    assert two == pytest.approx(reduced_two, rel=0.05)                         # predicted, as the reduction says
+    miss = (two - PAPER_TWO_STAGE_RISE_S) / PAPER_TWO_STAGE_RISE_S
+    assert miss == pytest.approx((reduced_two - PAPER_TWO_STAGE_RISE_S) / PAPER_TWO_STAGE_RISE_S, abs=0.1)
+    assert abs(miss) > 0.2                                 # not reproduced: the page and control.md say so
+    # each law ran: the two-stage step switched to stage 2 once, inside the paper's 0.2 N band; ZN never did
+    steps = {s["name"]: s["result"]["step_response"]["tension:1"] for s in json.loads(
+        (out / "summary.json").read_text())["steps"] if s["type"] == "set_tensions"}
+    assert steps["zn-step-3N"]["gain_switches"] == 0 and steps["two-stage-step-3N"]["gain_switches"] == 1
+    # the fitted-or-predicted table of docs/validation/isbister-endoscope.md prints this run's numbers
+    import importlib.util
+    import sys
+
+    from examplerun import ROOT
+
+    spec = importlib.util.spec_from_file_location("fidelity_tables", ROOT / "docs/validation/fidelity_tables.py")
+    ft = sys.modules.setdefault("fidelity_tables", importlib.util.module_from_spec(spec))
+    if not hasattr(ft, "parse_block"):
+        spec.loader.exec_module(ft)
+    page = {r["quantity"]: r for r in ft.parse_block((ROOT / "docs/validation/isbister-endoscope.md").read_text(),
+                                                     "isbister-endoscope")}
+    for row in ft.isbister_run_rows(m):
+        assert page[row.quantity]["ours"] == row.ours_text() and page[row.quantity]["error"] == row.error_text()
+        assert page[row.quantity]["fitted / predicted"] == f"**{row.status}**"
+
+
 def test_erem_targets_within_the_potentiometer_resolution_with_one_lock_each(tmp_path):
     out = tmp_path / "run"
     m = run_example("erem-targets", out, "--no-plots")["metrics"]
