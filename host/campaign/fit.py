@@ -42,11 +42,21 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from protocol.toml_table import Key, check_table
 from protocol.tomlfile import FileError, TomlFile
 
 MEASUREMENTS = {"tip_pose": "tendon", "stiffness": "rod-driven"}     # measurement -> the robot it fits
-_FIT_KEYS = ("name", "campaign", "runs", "bench", "where", "measurement", "parameter")
-_PARAM_KEYS = ("target", "initial", "lower", "upper")
+_FIT_KEYS = {
+    "name": Key("text"),
+    "campaign": Key("text", None, help="a campaign directory, relative to this file"),
+    "runs": Key("any", None, help="run directories (globs), relative to this file"),
+    "bench": Key("text", None, help="the bench of plain run directories"),
+    "where": Key("table", {}, help="campaign axis values the runs must have"),
+    "measurement": Key("text", "tip_pose", choices=tuple(MEASUREMENTS)),
+    "parameter": Key("tables", help="[[fit.parameter]] tables (target, initial, lower, upper)"),
+}
+_PARAM_KEYS = {"target": Key("text", help="preset.<parameter>"), "initial": Key("number"), "lower": Key("number"),
+               "upper": Key("number")}
 
 
 @dataclass(frozen=True)
@@ -67,46 +77,43 @@ class FitSpec:
     runs: list          # [{"dir", "bench_toml", "preset": {module, name, overrides} | None}]
 
 
-def _num(doc, kp, v, what) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise doc.error(kp, f"{what}: expected a finite number, got {v!r}")
-    return float(v)
-
-
-# noqa reason (C901): flat field-by-field validation of the [fit] table, one error message per field
-def load_fit(path: str | Path) -> FitSpec:  # noqa: C901
+def load_fit(path: str | Path) -> FitSpec:
     """Parse and check a fit file and the runs it names; FileError ``path:line: ...``."""
     from host.campaign import presets
-    from host.campaign.worker import BENCH_FILE, POINT_FILE
-    from protocol.bench_file import parse_bench
 
     doc = TomlFile.load(path)
     for k in doc.data:
         if k != "fit":
             raise doc.error((k,), f"unknown section {k!r} (a fit file holds one [fit] table)")
-    f = doc.data.get("fit")
-    if not isinstance(f, dict):
+    if not isinstance(doc.data.get("fit"), dict):
         raise FileError(doc.path, 1, "missing [fit] table")
-    for k in f:
-        if k not in _FIT_KEYS:
-            raise doc.error(("fit", k), f"fit: unknown key {k!r} (known: {', '.join(_FIT_KEYS)})")
-    name = f.get("name")
-    if not isinstance(name, str) or not name or "/" in name:
-        raise doc.error(("fit", "name") if "name" in f else ("fit",), f"fit.name: expected a name, got {name!r}")
-    measurement = f.get("measurement", "tip_pose")
-    if measurement not in MEASUREMENTS:
-        raise doc.error(
-            ("fit", "measurement"), f"fit.measurement: {measurement!r} is not one of {', '.join(MEASUREMENTS)}"
-        )
+    f = check_table(doc, ("fit",), doc.data["fit"], _FIT_KEYS)
+    if "/" in f["name"]:
+        raise doc.error(("fit", "name"), f"fit.name: expected a name, got {f['name']!r}")
     here = Path(doc.path).parent
+    dirs = _run_dirs(doc, f, here)
+    bench_file = None
+    if f["bench"] is not None:
+        bench_file = here / f["bench"]
+        if not bench_file.is_file():
+            raise doc.error(("fit", "bench"), f"fit.bench: {bench_file} not found")
+    runs = [_run(doc, f, d, bench_file) for d in dirs]
+    base = (runs[0]["module"], runs[0]["name"])
+    known = presets.parameters(*base)
+    if not f["parameter"]:
+        raise doc.error(("fit",), "fit: needs at least one [[fit.parameter]] (target, initial, lower, upper)")
+    params = [_parameter(doc, i, p, known, base[1]) for i, p in enumerate(f["parameter"])]
+    return FitSpec(f["name"], doc.path, f["measurement"], tuple(params), runs)
+
+
+def _run_dirs(doc: TomlFile, f: dict, here: Path) -> list[Path]:
+    """The run directories to fit: a campaign's completed runs (those matching ``where``) or ``runs`` globs."""
     dirs: list[Path] = []
-    if ("campaign" in f) == ("runs" in f):
+    if (f["campaign"] is None) == (f["runs"] is None):
         raise doc.error(("fit",), "fit: give exactly one of campaign (a campaign directory) or runs (run directories)")
-    where = f.get("where", {})
-    if not isinstance(where, dict):
-        raise doc.error(("fit", "where"), "fit.where: expected a table of target = value")
-    if "campaign" in f:
-        cdir = here / str(f["campaign"])
+    where = f["where"]
+    if f["campaign"] is not None:
+        cdir = here / f["campaign"]
         meta_path = cdir / "campaign.json"
         if not meta_path.is_file():
             raise doc.error(("fit", "campaign"), f"fit.campaign: {meta_path} not found (not a campaign directory)")
@@ -129,60 +136,51 @@ def load_fit(path: str | Path) -> FitSpec:  # noqa: C901
             dirs += [Path(h) for h in hits]
     if not dirs:
         raise doc.error(("fit",), "fit: no run directories to fit")
-    bench_file = None
-    if "bench" in f:
-        bench_file = here / str(f["bench"])
-        if not bench_file.is_file():
-            raise doc.error(("fit", "bench"), f"fit.bench: {bench_file} not found")
-    runs = []
-    base = None
-    for d in dirs:
-        if not (d / "summary.json").is_file():
-            raise doc.error(("fit", "campaign" if "campaign" in f else "runs"), f"fit: {d} has no summary.json "
-                                                                                f"(not a finished run)")
-        bt = d / BENCH_FILE if (d / BENCH_FILE).is_file() else bench_file
-        if bt is None:
-            raise doc.error(("fit",), f"fit: {d} does not carry its bench (not a campaign run); give fit.bench")
-        bench = parse_bench(TomlFile.load(bt))
-        pb = presets.base_preset(bench)
-        if pb is None or bench.robot != MEASUREMENTS[measurement]:
-            raise doc.error(("fit", "measurement"), f"fit.measurement {measurement}: run {d} is a {bench.robot!r} "
-                                                    f"robot; {measurement} fits {MEASUREMENTS[measurement]} robots")
-        point = json.loads((d / POINT_FILE).read_text(encoding="utf-8")) if (d / POINT_FILE).is_file() else {}
-        overrides = (point.get("preset") or {}).get("overrides", {})
-        if base is None:
-            base = pb
-        runs.append({"dir": str(d), "module": pb[0], "name": pb[1], "overrides": overrides, "bench": str(bt),
-                     "measurement": measurement})
-    params = []
-    known = presets.parameters(*base)
-    raw_params = f.get("parameter")
-    if not isinstance(raw_params, list) or not raw_params:
-        raise doc.error(("fit",), "fit: needs at least one [[fit.parameter]] (target, initial, lower, upper)")
-    for i, p in enumerate(raw_params):
-        kp = ("fit", "parameter", i)
-        for k in p:
-            if k not in _PARAM_KEYS:
-                raise doc.error((*kp, k), f"fit.parameter[{i}]: unknown key {k!r} (known: {', '.join(_PARAM_KEYS)})")
-        t = p.get("target")
-        if not isinstance(t, str) or not t.startswith("preset.") or t[len("preset."):] not in known:
-            import difflib
-            near = difflib.get_close_matches(str(t), [f"preset.{k}" for k in known], n=3, cutoff=0.5)
-            raise doc.error((*kp, "target") if "target" in p else kp,
-                            f"fit.parameter[{i}]: target {t!r} is not a model parameter of preset {base[1]!r}"
-                            + (f" (nearest: {', '.join(near)})" if near else " (preset.<parameter>)"))
-        vals = {}
-        for k in ("initial", "lower", "upper"):
-            if k not in p:
-                raise doc.error(kp, f"fit.parameter[{i}]: missing {k}")
-            vals[k] = _num(doc, (*kp, k), p[k], f"fit.parameter[{i}].{k}")
-        if not vals["lower"] < vals["initial"] < vals["upper"]:
-            raise doc.error((*kp, "initial"), f"fit.parameter[{i}]: needs lower < initial < upper, got "
-                                              f"{vals['lower']:g}, {vals['initial']:g}, {vals['upper']:g}")
-        if vals["initial"] == 0:
-            raise doc.error((*kp, "initial"), f"fit.parameter[{i}]: initial must be non-zero (it scales the fit)")
-        params.append(FitParameter(t, t[len("preset."):], **vals))
-    return FitSpec(name, doc.path, measurement, tuple(params), runs)
+    return dirs
+
+
+def _run(doc: TomlFile, f: dict, d: Path, bench_file: Path | None) -> dict:
+    """One finished run to fit: its bench (carried, or ``fit.bench``), preset and recorded overrides."""
+    from host.campaign import presets
+    from host.campaign.worker import BENCH_FILE, POINT_FILE
+    from protocol.bench_file import parse_bench
+
+    measurement = f["measurement"]
+    if not (d / "summary.json").is_file():
+        raise doc.error(("fit", "campaign" if f["campaign"] is not None else "runs"),
+                        f"fit: {d} has no summary.json (not a finished run)")
+    bt = d / BENCH_FILE if (d / BENCH_FILE).is_file() else bench_file
+    if bt is None:
+        raise doc.error(("fit",), f"fit: {d} does not carry its bench (not a campaign run); give fit.bench")
+    bench = parse_bench(TomlFile.load(bt))
+    pb = presets.base_preset(bench)
+    if pb is None or bench.robot != MEASUREMENTS[measurement]:
+        raise doc.error(("fit", "measurement"), f"fit.measurement {measurement}: run {d} is a {bench.robot!r} "
+                                                f"robot; {measurement} fits {MEASUREMENTS[measurement]} robots")
+    point = json.loads((d / POINT_FILE).read_text(encoding="utf-8")) if (d / POINT_FILE).is_file() else {}
+    overrides = (point.get("preset") or {}).get("overrides", {})
+    return {"dir": str(d), "module": pb[0], "name": pb[1], "overrides": overrides, "bench": str(bt),
+            "measurement": measurement}
+
+
+def _parameter(doc: TomlFile, i: int, raw: dict, known, preset_name: str) -> FitParameter:
+    """One ``[[fit.parameter]]``: a parameter of the runs' preset with lower < initial < upper, initial != 0."""
+    import difflib
+
+    kp = ("fit", "parameter", i)
+    p = check_table(doc, kp, raw, _PARAM_KEYS, f"fit.parameter[{i}]")
+    t = p["target"]
+    if not t.startswith("preset.") or t[len("preset."):] not in known:
+        near = difflib.get_close_matches(t, [f"preset.{k}" for k in known], n=3, cutoff=0.5)
+        raise doc.error((*kp, "target"), f"fit.parameter[{i}]: target {t!r} is not a model parameter of preset "
+                                         f"{preset_name!r}"
+                                         + (f" (nearest: {', '.join(near)})" if near else " (preset.<parameter>)"))
+    if not p["lower"] < p["initial"] < p["upper"]:
+        raise doc.error((*kp, "initial"), f"fit.parameter[{i}]: needs lower < initial < upper, got "
+                                          f"{p['lower']:g}, {p['initial']:g}, {p['upper']:g}")
+    if p["initial"] == 0:
+        raise doc.error((*kp, "initial"), f"fit.parameter[{i}]: initial must be non-zero (it scales the fit)")
+    return FitParameter(t, t[len("preset."):], p["initial"], p["lower"], p["upper"])
 
 
 def pose_observations(run_dir: str | Path) -> list[dict]:
