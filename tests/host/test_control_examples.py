@@ -15,11 +15,37 @@ def _events(out):
     return [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
 
 
+def _rise_from_signals(out, column: str, step_name: str) -> float:
+    """10-90 % rise time (s) of ``column`` in signals.csv during the step ``step_name`` (linear
+    interpolation between the recorded rows), from its recorded start value to its target."""
+    import csv
+
+    summary = json.loads((out / "summary.json").read_text())
+    step = next(s for s in summary["steps"] if s["name"] == step_name)
+    response = step["result"]["step_response"]["tension:1"]
+    start, target = response["start_n"], response["target_n"]
+    with (out / "signals.csv").open() as f:
+        trace = [(float(r["t_s"]), float(r[column])) for r in csv.DictReader(f)
+                 if step["t_start_s"] <= float(r["t_s"]) <= step["t_end_s"] and r[column] != ""]
+
+    def crossing(fraction: float) -> float:
+        level = start + fraction * (target - start)
+        for (t0, y0), (t1, y1) in zip(trace, trace[1:]):
+            if y0 < level <= y1:
+                return t0 + (level - y0) / (y1 - y0) * (t1 - t0)
+        raise AssertionError(f"{column} never crossed {level:.3f} N in step {step_name}")
+
+    return crossing(0.9) - crossing(0.1)
+
+
 def test_tension_step_switches_gains_at_the_threshold_and_settles_within_the_noise(tmp_path):
     out = tmp_path / "run"
     m = run_example("tension-step", out, "--no-plots")["metrics"]
     assert m["target_n"] == 3.0 and abs(m["start_n"]) < 0.01
-    assert 0 < m["rise_time_s"] < 30.0 and m["overshoot_pct"] >= 0.0
+    # the rise time against an independent reading of the recorded trace: the 10 % and 90 % crossings of
+    # signals.csv's raw load-cell force within the step (the metric reads the filtered force the PID sees)
+    assert m["rise_time_s"] == pytest.approx(_rise_from_signals(out, "lc1.force[N]", "step-3N"), abs=0.05)
+    assert m["overshoot_pct"] >= 0.0
     assert m["gain_switches"] >= 1
     switches = [e for e in _events(out) if e["type"] == "gain_switch"]
     assert len(switches) == m["gain_switches"]
