@@ -7,10 +7,11 @@ return False instead, so the caller can damp and retry.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from models.jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def _pivot(A, k, n):
     """Row of the largest |A[i, k]|, i >= k, swapped into row k (all n columns); -1 if it is 0 or not finite."""
     p = k
@@ -29,7 +30,7 @@ def _pivot(A, k, n):
     return p
 
 
-@njit(cache=True)
+@kernel
 def _back_substitute(A, b, n):
     """b <- U^-1 b with U the upper triangle of A[:n, :n], in place."""
     for k in range(n - 1, -1, -1):
@@ -39,7 +40,7 @@ def _back_substitute(A, b, n):
         b[k] = acc / A[k, k]
 
 
-@njit(cache=True)
+@kernel
 def solve_small(A, b, n):
     """Gaussian elimination with partial pivoting on A[:n,:n] x = b[:n], in place; False if singular."""
     for k in range(n):
@@ -61,7 +62,7 @@ def solve_small(A, b, n):
     return True
 
 
-@njit(cache=True)
+@kernel
 def lu_factor(A, n, prow):
     """LU with partial pivoting of A[:n,:n] in place (multipliers below the diagonal); pivot rows
     as floats in A[prow, :n].  False if singular."""
@@ -80,7 +81,7 @@ def lu_factor(A, n, prow):
     return True
 
 
-@njit(cache=True)
+@kernel
 def lu_solve(A, n, prow, b):
     """Solve with the factors of :func:`lu_factor`, b in place."""
     for k in range(n):

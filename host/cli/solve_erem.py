@@ -32,6 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 @guarded
 def run(args: argparse.Namespace) -> int:
+    from models import jit
+
+    kernels = jit.first_use("erem")  # cold cache: interpreted now, compiled in the background
+
     import numpy as np
 
     from models.erem.arm import EremInputs, lock_lengths_after_inflation, solve
@@ -43,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     locks = lock_lengths_after_inflation(robot, pressures) if args.locked else None
     fx, fy, fz = tip  # base frame -> the model's paper plane (x lateral, y along the arm)
     inputs = EremInputs(pressures, locked=(args.locked,) * 3, lock_lengths_m=locks, tip_force_n=(fx, fz, -fy))
-    solve(robot, inputs)  # warms the compiled kernels before timing
+    if kernels == "numba":
+        solve(robot, inputs)  # loads the compiled kernels before timing
 
     def extra(sol) -> dict:
         it = sol.internal

@@ -29,6 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 @guarded
 def run(args: argparse.Namespace) -> int:
+    from models import jit
+
+    kernels = jit.first_use("pam")  # cold cache: interpreted now, compiled in the background
+
     import math
 
     import numpy as np
@@ -41,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
     pressures = parse_pressures_kpa(args.pressures, names, robot.max_pressure_pa / 1e3)
     tip = parse_floats(args.tip_load, "--tip-load", 3)
     inputs = PamInputs(pressures, tip_force_n=tuple(tip))
-    solve(robot, inputs)  # warms the compiled kernels before timing
+    if kernels == "numba":
+        solve(robot, inputs)  # loads the compiled kernels before timing
 
     def extra(sol) -> dict:
         it = sol.internal

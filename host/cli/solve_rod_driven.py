@@ -23,6 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 @guarded
 def run(args: argparse.Namespace) -> int:
+    from models import jit
+
+    kernels = jit.first_use("rod-driven")  # cold cache: interpreted now, compiled in the background
+
     import numpy as np
 
     from models.rod_driven import InputError, RodDrivenInputs, solve
@@ -41,10 +45,14 @@ def run(args: argparse.Namespace) -> int:
     inputs = RodDrivenInputs(
         displacements_m=tuple(d * 1e-3 for d in disp_mm), tip_force_n=tuple(tip),
         sma_current_a=current[0] if len(current) == 1 else tuple(current), gravity=args.gravity == "on")
-    try:
-        solve(robot, inputs)  # validates the inputs (and warms the compiled kernels) before timing
-    except InputError as exc:
-        raise UsageError(f"--displacements/--tip-load/--sma-current: {exc}") from None
+    def solve_checked():
+        try:
+            return solve(robot, inputs)
+        except InputError as exc:
+            raise UsageError(f"--displacements/--tip-load/--sma-current: {exc}") from None
+
+    if kernels == "numba":
+        solve_checked()  # validates the inputs and loads the compiled kernels before timing
 
     def extra(sol) -> dict:
         it = sol.internal
@@ -58,4 +66,4 @@ def run(args: argparse.Namespace) -> int:
             "units": {"rod_forces_n": "N, tension positive", "residual": "N m / m"},
         }
 
-    return run_solve_command(args, lambda: solve(robot, inputs), extra=extra, robot="rod-driven", preset=args.preset)
+    return run_solve_command(args, solve_checked, extra=extra, robot="rod-driven", preset=args.preset)

@@ -112,6 +112,10 @@ def load_robot(path: str):
 
 @guarded
 def run(args: argparse.Namespace) -> int:
+    from models import jit
+
+    kernels = jit.first_use("tendon")  # cold cache: interpreted now, compiled in the background
+
     from models.cosserat import warm_up
     from models.tendon import preset, solve_tendon
 
@@ -129,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--tensions: item {i + 1} is {t:g} N; tendons only pull (>= 0)")
     tip_force = parse_floats(args.tip_force, "--tip-force", 3) if args.tip_force is not None else [0.0, 0.0, 0.0]
 
-    jit_ms = warm_up()  # numba cache load: not part of solve_ms
+    jit_ms = warm_up() if kernels == "numba" else 0.0  # numba cache load: not part of solve_ms
 
     def solve_once():
         return solve_tendon(robot, tensions, tip_force)

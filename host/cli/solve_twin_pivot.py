@@ -23,6 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 @guarded
 def run(args: argparse.Namespace) -> int:
+    from models import jit
+
+    kernels = jit.first_use("twin-pivot")  # cold cache: interpreted now, compiled in the background
+
     import numpy as np
 
     from models.twin_pivot import InputError, TwinPivotInputs, solve
@@ -42,10 +46,14 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--payload: must be >= 0 kg")
     inputs = TwinPivotInputs(tensions_n=tuple(tensions), tip_force_n=tuple(tip), payload_kg=payload,
                              gravity=args.gravity == "on", friction=args.friction)
-    try:
-        solve(robot, inputs)  # validates the inputs and warms the compiled kernels before timing
-    except InputError as exc:
-        raise UsageError(str(exc)) from None
+    def solve_checked():
+        try:
+            return solve(robot, inputs)
+        except InputError as exc:
+            raise UsageError(str(exc)) from None
+
+    if kernels == "numba":
+        solve_checked()  # validates the inputs and loads the compiled kernels before timing
 
     def extra(sol) -> dict:
         it = sol.internal
@@ -57,4 +65,4 @@ def run(args: argparse.Namespace) -> int:
             "units": {"beta_rad": "rad", "residual": "N m"},
         }
 
-    return run_solve_command(args, lambda: solve(robot, inputs), extra=extra, robot="twin-pivot", preset=args.preset)
+    return run_solve_command(args, solve_checked, extra=extra, robot="twin-pivot", preset=args.preset)

@@ -7,14 +7,15 @@ Supports gravity, distributed loads, tip force/moment (dead) and cables; not poi
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from scipy.integrate import solve_bvp
+
+from models.jit import kernel
 
 from .kernels import rhs, runtime_flags
 from .solver import RodProblem, RodSolverOptions
 
 
-@njit(cache=True)
+@kernel
 def rhs_columns(x, Y, par, cab, out):
     """out[:, j] = f(x[j], Y[:, j]) for every mesh column (inner strains warm-started along x)."""
     m = x.shape[0]

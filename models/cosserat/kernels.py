@@ -19,15 +19,15 @@ No allocation happens inside the loops: every buffer is passed in.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from models.jit import kernel
 from models.small_linalg import lu_factor, lu_solve, solve_small
 
 NPAR = 18
 _MAX_INNER = 30
 
 
-@njit(cache=True)
+@kernel
 # noqa reason (C901): numba kernel: flat per-node arithmetic, kept in one function for speed
 def _strains(s, nb0, nb1, nb2, mb0, mb1, mb2, vu, par, cab, act, geo, pidx, Jm, g, q, tsc, reuse):  # noqa: C901
     """Solve the local constitutive balance for vu = (v, u) in place (warm start: vu on entry).
@@ -231,7 +231,7 @@ def _strains(s, nb0, nb1, nb2, mb0, mb1, mb2, vu, par, cab, act, geo, pidx, Jm, 
     return -1
 
 
-@njit(cache=True)
+@kernel
 def rhs(s, y, dy, vu, par, cab, act, pre, geo, pidx, Jm, g, q, tsc, reuse):
     """dy = f(s, y); vu (local strains) warm-started and updated; q = cable stretch ratios."""
     # local section wrench = R^T N, R^T M
@@ -280,7 +280,7 @@ def rhs(s, y, dy, vu, par, cab, act, pre, geo, pidx, Jm, g, q, tsc, reuse):
     return status
 
 
-@njit(cache=True)
+@kernel
 def _orthonormalize(y):
     """Gram-Schmidt on R's columns, third (tangent director) first."""
     # columns: c_j = (y[3+j], y[6+j], y[9+j])
@@ -314,7 +314,7 @@ def _orthonormalize(y):
     y[11] = z2
 
 
-@njit(cache=True)
+@kernel
 def runtime_flags(a):
     """(True, False, 0) as run-time values, not compile-time literals: a literal True/False/0 at a call site
     makes numba compile the callee (and all it calls) once per literal: the cold compile of a solve took 42 s
@@ -323,7 +323,7 @@ def runtime_flags(a):
     return yes, not yes, np.int64(a.shape[0] * 0)
 
 
-@njit(cache=True)
+@kernel
 # noqa reason (C901): numba kernel: flat per-node arithmetic, kept in one function for speed
 def integrate(y, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths, kst, yt, vu, Jm, g, act, qs, tsc):  # noqa: C901
     """RK4 from s_nodes[0] to s_nodes[-1], y (18,) in place (initial -> final).
@@ -389,7 +389,7 @@ def integrate(y, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths, kst,
     return status
 
 
-@njit(cache=True)
+@kernel
 def tip_residual(x, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, store, Y, VU, lengths,
                  kst, yt, vu, vu0, Jm, g, act, qs, tsc, res):
     """Integrate from base state y0 with M(0) = x; res (6,) = tip wrench mismatch. Returns status."""
@@ -414,7 +414,7 @@ def tip_residual(x, y, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, ju
     return st
 
 
-@njit(cache=True)
+@kernel
 def _scaled_norm(res, fscale, mscale):
     a = 0.0
     for j in range(3):
@@ -422,7 +422,7 @@ def _scaled_norm(res, fscale, mscale):
     return np.sqrt(a)
 
 
-@njit(cache=True)
+@kernel
 # noqa reason (C901): numba kernel: flat per-node arithmetic, kept in one function for speed
 def shoot(x, y0, tipf, tipm, follower, s_nodes, par, cab, pre, geo, jumps, tol, max_iter, fscale, mscale,  # noqa: C901
           delta, max_step, jac_given, Y, VU, lengths, y, kst, yt, vu, vu0, Jm, g, act, qs, tsc, res, rtrial, xt,

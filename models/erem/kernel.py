@@ -23,8 +23,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from models.jit import kernel
 from models.small_linalg import solve_small
 
 # Scalar parameter vector layout (see arm.EremArm / arm._pack).
@@ -34,14 +34,14 @@ N_SCALARS = 11
 E_P, E_PHI, E_KLOCK, E_REF = range(4)
 
 
-@njit(cache=True)
+@kernel
 def _hat(v, out):
     out[0, 0] = 0.0; out[0, 1] = -v[2]; out[0, 2] = v[1]
     out[1, 0] = v[2]; out[1, 1] = 0.0; out[1, 2] = -v[0]
     out[2, 0] = -v[1]; out[2, 1] = v[0]; out[2, 2] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def exp_so3(v, out):
     """Rodrigues: out = Exp(hat(v))."""
     th2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
@@ -58,7 +58,7 @@ def exp_so3(v, out):
     out[2, 0] = -a * y + b * x * z; out[2, 1] = a * x + b * y * z; out[2, 2] = 1.0 - b * (x * x + y * y)
 
 
-@njit(cache=True)
+@kernel
 def right_jacobian(v, out):
     """J_r(v) = I - (1 - cos t)/t^2 hat(v) + (t - sin t)/t^3 hat(v)^2; d Exp(v) w = -Exp(v) hat(w) J_r dv."""
     th2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
@@ -79,7 +79,7 @@ def right_jacobian(v, out):
     out[2, 0] += b * y; out[2, 1] -= b * x
 
 
-@njit(cache=True)
+@kernel
 def _mm(A, B, out):
     """out = A @ B for 3x3 (no allocation)."""
     for i in range(3):
@@ -87,7 +87,7 @@ def _mm(A, B, out):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@njit(cache=True)
+@kernel
 def forward(U, sc, R, p, Q):
     """Fill node rotations R (N+1,3,3), node positions p (N+1,3) and half-rotations Q (N,3,3)."""
     n = U.shape[0]
@@ -108,7 +108,7 @@ def forward(U, sc, R, p, Q):
             p[k + 1, i] = p[k, i] + s * RQ[i, 1]
 
 
-@njit(cache=True)
+@kernel
 def _erem_terms(eps, kap, om, sc, ep, i):
     """Energy density e_i, dT = de/deps, K2 and dK2/deps of eREM i at strain eps."""
     pr = ep[i, E_P]
@@ -127,12 +127,12 @@ def _erem_terms(eps, kap, om, sc, ep, i):
     return e, t, k2
 
 
-@njit(cache=True)
+@kernel
 def erem_strain(U_k, sc, ep, i):
     return U_k[0] + sc[S_A] * (U_k[2] * math.cos(ep[i, E_PHI]) - U_k[1] * math.sin(ep[i, E_PHI]))
 
 
-@njit(cache=True)
+@kernel
 def energy(U, sc, ep, R, p, Q):
     """Discrete total potential energy J(U), J."""
     forward(U, sc, R, p, Q)
@@ -146,7 +146,7 @@ def energy(U, sc, ep, R, p, Q):
     return total - (sc[S_WX] * p[n, 0] + sc[S_WY] * p[n, 1] + sc[S_WZ] * p[n, 2])
 
 
-@njit(cache=True)
+@kernel
 def gradient(U, sc, ep, R, p, Q, g):
     """g = dJ/dU (N, 3), J per unit of U (N*m for eps0; N*m^2 for curvatures)."""
     forward(U, sc, R, p, Q)
@@ -207,7 +207,7 @@ def gradient(U, sc, ep, R, p, Q, g):
         g[k, 2] = h * go - wo
 
 
-@njit(cache=True)
+@kernel
 def newton(U, sc, ep, tol, max_iter):
     """Minimise J from the guess U (modified in place).  Returns (iterations, residual).
 

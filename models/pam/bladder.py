@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from models.jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def _stretches(lam1: float, theta0: float) -> tuple[float, float]:
     c2 = math.cos(theta0) ** 2
     s2 = 1.0 - lam1 * lam1 * c2
@@ -24,7 +24,7 @@ def _stretches(lam1: float, theta0: float) -> tuple[float, float]:
     return lam2, 1.0 / (lam1 * lam2)
 
 
-@njit(cache=True)
+@kernel
 def mooney_rivlin_energy_pa(lam1: float, theta0: float, c10: float, c01: float) -> float:
     """Strain-energy density W(lambda1) with the braid-kinematic lambda2, Pa."""
     lam2, lam3 = _stretches(lam1, theta0)
@@ -32,7 +32,7 @@ def mooney_rivlin_energy_pa(lam1: float, theta0: float, c10: float, c01: float) 
     return c10 * (a + b + c - 3.0) + c01 * (a * b + b * c + a * c - 3.0)
 
 
-@njit(cache=True)
+@kernel
 def mooney_rivlin_slope_pa(lam1: float, theta0: float, c10: float, c01: float) -> float:
     """dW/dlambda1 along the braid kinematics, Pa (analytic)."""
     c2 = math.cos(theta0) ** 2
@@ -48,7 +48,7 @@ def mooney_rivlin_slope_pa(lam1: float, theta0: float, c10: float, c01: float) -
     return c10 * di1 + c01 * di2
 
 
-@njit(cache=True)
+@kernel
 def bladder_force_n(xi: float, d0_m: float, theta0: float, wall_m: float, c10: float, c01: float) -> float:
     """f_e of Eq. (7)-(8), N: the force the bladder costs (subtract it from the ideal force)."""
     r = 0.5 * d0_m

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from models.jit import kernel
 
 NEUTRAL_BRAID_ANGLE_RAD = math.acos(1.0 / math.sqrt(3.0))  # 54.7356 deg, paper 004 "54 deg 44'"
 
 
-@njit(cache=True)
+@kernel
 def braid_angle_rad(theta0: float, xi: float) -> float:
     """Eq. (3): cos(theta) = (1 - xi) cos(theta0); inextensible fibre."""
     c = (1.0 - xi) * math.cos(theta0)
@@ -23,7 +23,7 @@ def braid_angle_rad(theta0: float, xi: float) -> float:
     return math.acos(c)
 
 
-@njit(cache=True)
+@kernel
 def diameter_ratio(theta0: float, xi: float) -> float:
     """Eq. (2): D/D0 = sin(theta)/sin(theta0)."""
     c = (1.0 - xi) * math.cos(theta0)
@@ -31,7 +31,7 @@ def diameter_ratio(theta0: float, xi: float) -> float:
     return math.sqrt(s2 if s2 > 0.0 else 0.0) / math.sin(theta0)
 
 
-@njit(cache=True)
+@kernel
 def ideal_force_n(pressure_pa: float, xi: float, d0_m: float, theta0: float) -> float:
     """Eq. (4): f = p pi D0^2/4 [3 (1-xi)^2 / tan^2 theta0 - 1/sin^2 theta0], N (pull positive).
 
@@ -48,7 +48,7 @@ def max_contraction(theta0: float) -> float:
     return 1.0 - 1.0 / (math.sqrt(3.0) * math.cos(theta0))
 
 
-@njit(cache=True)
+@kernel
 def chou_hannaford_thick_force_n(pressure_pa: float, xi: float, d0_m: float, theta0: float,
                                  wall_m: float) -> float:
     """Chou & Hannaford (1996) thick-walled form, as commonly cited, N (pull positive):
@@ -62,7 +62,7 @@ def chou_hannaford_thick_force_n(pressure_pa: float, xi: float, d0_m: float, the
     return thin + pressure_pa * math.pi * (d0_m * wall_m * (2.0 * s - 1.0 / s) - wall_m * wall_m)
 
 
-@njit(cache=True)
+@kernel
 def tondu_lopez_force_n(pressure_pa: float, xi: float, d0_m: float, theta0: float,
                         end_factor: float) -> float:
     """Tondu & Lopez (2000): f = p pi r0^2 [a (1 - k xi)^2 - b], a = 3/tan^2 th0, b = 1/sin^2 th0, N.

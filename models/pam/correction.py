@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from numba import njit
+from models.jit import kernel
 
 KPA = 1.0e3
 
@@ -33,7 +33,7 @@ class FittedCorrection:
 NO_CORRECTION = FittedCorrection(a=(0.0, 0.0, 0.0), b=(0.0, 0.0, 0.0), k1_kpa=0.0, k2_kpa=0.0)
 
 
-@njit(cache=True)
+@kernel
 def correction_force_n(pressure_pa: float, xi: float, a1: float, a2: float, a3: float,
                        b1: float, b2: float, b3: float) -> float:
     """Eq. (9): f_r = f(xi) p + g(xi), N, with p converted to kPa."""
@@ -41,7 +41,7 @@ def correction_force_n(pressure_pa: float, xi: float, a1: float, a2: float, a3: 
     return (a1 * xi * xi + a2 * xi + a3) * p_kpa + (b1 * xi * xi + b2 * xi + b3)
 
 
-@njit(cache=True)
+@kernel
 def activation_pressure_pa(xi: float, k1_kpa: float, k2_kpa: float) -> float:
     """Eq. (11): p_a = k1 xi + k2 (kPa), returned in Pa."""
     return (k1_kpa * xi + k2_kpa) * KPA

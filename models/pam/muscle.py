@@ -24,9 +24,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
 from models.errors import InputError
+from models.jit import kernel
 from models.pam.bladder import bladder_force_n
 from models.pam.braid import NEUTRAL_BRAID_ANGLE_RAD, chou_hannaford_thick_force_n, ideal_force_n, tondu_lopez_force_n
 from models.pam.correction import FittedCorrection, activation_pressure_pa, correction_force_n
@@ -115,7 +115,7 @@ class PamMuscle:
         )
 
 
-@njit(cache=True)
+@kernel
 def muscle_force_n(prm: np.ndarray, pressure_pa: float, length_m: float) -> float:
     """Force magnitude of the muscle described by ``prm`` (PamMuscle.as_array), N, never negative."""
     xi = (prm[P_L0] - length_m) / prm[P_L0]

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+
+from models.jit import kernel
 
 _SERIES_T = 1e-2  # below this theta^2 the Taylor forms are used (error < 1e-15)
 
 
-@nb.njit(cache=True)
+@kernel
 def _coeffs(t):
     """f1, f2, f3 = (th - sin th)/th^3, g1 = df1/dt, g2 = df2/dt at t = theta^2."""
     if t < _SERIES_T:
@@ -36,7 +37,7 @@ def _coeffs(t):
     return f1, f2, f3, g1, g2
 
 
-@nb.njit(cache=True)
+@kernel
 def forward_chain(x, seg_len, P, Rs, DPa, DPb, Wa, Wb):
     """Disk poses P (S+1, 3), Rs (S+1, 3, 3) in the base frame, and per-segment local derivatives.
 
@@ -93,7 +94,7 @@ def forward_chain(x, seg_len, P, Rs, DPa, DPb, Wa, Wb):
                 Rs[s + 1, i, j] = acc
 
 
-@nb.njit(cache=True)
+@kernel
 def load_gradient(x, seg_len, Fd, Cd, P, Rs, DPa, DPb, Wa, Wb, out):
     """Write grad of the load potential (-sum F.P, couples as generalized forces) into ``out``.
 
@@ -132,7 +133,7 @@ def load_gradient(x, seg_len, Fd, Cd, P, Rs, DPa, DPb, Wa, Wb, out):
     return pot
 
 
-@nb.njit(cache=True)
+@kernel
 def _sinc_half(t):
     """h = sin(th/2)/(th/2) and dh/dt at t = theta^2."""
     if t < _SERIES_T:
@@ -145,7 +146,7 @@ def _sinc_half(t):
     return h, dh
 
 
-@nb.njit(cache=True)
+@kernel
 def sma_gradient(x, seg_len, r, scos, ssin, sk, spre, out):
     """Add grad of the SMA spring energy sum 1/2 k max(0, l_s - l + pre)^2 to ``out``; return energy.
 
@@ -174,7 +175,7 @@ def sma_gradient(x, seg_len, r, scos, ssin, sk, spre, out):
     return energy
 
 
-@nb.njit(cache=True)
+@kernel
 def elastic_terms(x, k_back, EIr, rcos, rsin, r, seg_len, grad, H, with_hessian):
     """Set grad (and 2x2 Hessian blocks of H if with_hessian) of the bending energy; return the energy.
 
@@ -219,7 +220,7 @@ def elastic_terms(x, k_back, EIr, rcos, rsin, r, seg_len, grad, H, with_hessian)
     return energy
 
 
-@nb.njit(cache=True)
+@kernel
 def friction_terms(x, Smat, f, ref, eps, grad, H, with_hessian):
     """Add grad (and Hessian) of sum_c f_c (sqrt(d_c^2 + eps^2) - eps), d_c = Smat_c . x - ref_c.
 
@@ -253,7 +254,7 @@ def friction_terms(x, Smat, f, ref, eps, grad, H, with_hessian):
     return energy
 
 
-@nb.njit(cache=True)
+@kernel
 def nonlocal_gradient(x, seg_len, Fd, Cd, r, scos, ssin, sk, spre, P, Rs, DPa, DPb, Wa, Wb, out):
     """grad of load + SMA potentials into ``out``; returns their energy (couples excluded)."""
     pot = load_gradient(x, seg_len, Fd, Cd, P, Rs, DPa, DPb, Wa, Wb, out)
@@ -261,7 +262,7 @@ def nonlocal_gradient(x, seg_len, Fd, Cd, r, scos, ssin, sk, spre, P, Rs, DPa, D
     return pot
 
 
-@nb.njit(cache=True)
+@kernel
 def kkt_system(x, tau, D_in, A, seg_len, Fd, Cd, r, scos, ssin, sk, spre, k_back, EIr, rcos, rsin,
                Smat, f, ref, eps, P, Rs, DPa, DPb, Wa, Wb, g_work, g_pert, res, J, with_jacobian, fd_step):
     """KKT residual res = [grad Pi - A^T tau ; A x - D_in] and (optionally) its Jacobian J.

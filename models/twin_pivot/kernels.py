@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from models.jit import kernel
 
-@nb.njit(cache=True)
+
+@kernel
 def _arc(b):
     """(1-cos b)/b, sin b / b, and their derivatives; centroid coefficients cb, cz and derivatives."""
     t = b * b
@@ -42,14 +43,14 @@ def _arc(b):
     return f1, f2, d1, d2, cb, cz, dcb, dcz
 
 
-@nb.njit(cache=True)
+@kernel
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@nb.njit(cache=True)
+@kernel
 # noqa reason (C901): numba kernel: flat per-joint arithmetic, kept in one function for speed
 def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,  # noqa: C901
              rho_cable, m_lock, g, F_ext, C_ext, with_cables,
@@ -235,7 +236,7 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
         res[j] = EI[j] / L[j] * beta[j] - q
 
 
-@nb.njit(cache=True)
+@kernel
 def jacobian(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
              rho_cable, m_lock, g, F_ext, C_ext, with_cables, res0, Jout, step,
              P, R, E, span_len, span_unit, T, normal, angle, scratch):
