@@ -70,6 +70,9 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
                         slcan_adapter=True)   # over a serial line the simulator is the adapter's end
     except (FileError, TransportError) as exc:
         return usage(str(exc))
+    from models import jit
+
+    jit.first_use(bench.robot, long_running=True)  # cold cache: interpreted plant until the background compile ends
     log = None
     try:
         log = FrameLog(args.log) if args.log else None
