@@ -144,14 +144,17 @@ def is_ready_line(line: str) -> bool:
 
 class SimProcess(ManagedProcess):
     """``vsbench sim --bench FILE`` on the bus named by ``bus_args`` (``--interface I --channel C ...``) in real
-    time, as its own process; ready when its bus is open (it prints its ready line)."""
+    time, as its own process; ready when its bus is open (it prints its ready line).  ``load_socket``: it also
+    serves the operator's load channel on that Unix socket (``vsbench sim --load-socket``)."""
 
     def __init__(self, bench: str | Path, bus_args: list[str], *, seed: int = 0, duration_s: float | None = None,
                  extra: list[str] | tuple = (), ready_timeout_s: float = READY_TIMEOUT_S,
-                 wait: bool = True) -> None:
+                 wait: bool = True, load_socket: str | Path | None = None) -> None:
         argv = vsbench_argv("sim", "--bench", str(bench), *bus_args, "--seed", str(seed))
         if duration_s is not None:
             argv += ["--duration", f"{duration_s:g}"]
+        if load_socket is not None:         # the simulator hangs the tip loads a host asks for there
+            argv += ["--load-socket", str(load_socket)]
         argv += list(extra or [])
         super().__init__(argv, name=f"sim[{Path(bench).stem}]")
         self.ready_line, self.ready_wall = None, None

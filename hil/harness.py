@@ -9,13 +9,18 @@ Links: ``udp_multicast`` (an interface-local ``ff11::/16`` group unique per link
 ``slcan`` (a :class:`protocol.pty_pair.PtyPair`: the simulator on one end, the host on the other; no third
 party can listen on a serial line), ``socketcan`` (``vcan0``; :func:`require_socketcan` raises
 :class:`LinkUnavailable` with the kernel's reason where there is none: the HIL tests skip on it).
+The operator who hangs tip loads is the simulator process: :func:`load_socket_path` gives a private Unix
+socket path for ``vsbench sim --load-socket`` and ``vsbench run --load-socket`` (``protocol.load_channel``).
 Every wait here has a timeout.
 """
 from __future__ import annotations
 
+import os
 import random
 import sys
+import tempfile
 import uuid
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,13 +35,14 @@ from firmware_sim.process import (
     vsbench_argv,
 )
 from firmware_sim.process import SimProcess as _SimProcess
+from protocol.load_channel import check_socket_path
 from protocol.transport import BusConfig, check_local_group, socketcan_available
 
 BENCHES = ROOT / "benches"
 EXAMPLES = ROOT / "examples"
 __all__ = ["READY_TIMEOUT_S", "STOP_TIMEOUT_S", "HarnessError", "ManagedProcess", "child_env", "is_ready_line",
            "vsbench_argv", "SimProcess", "HostProcess", "FuzzProcess", "Link", "open_link", "unique_group",
-           "random_port", "require_socketcan", "LinkUnavailable"]
+           "random_port", "require_socketcan", "LinkUnavailable", "load_socket_path"]
 
 
 def unique_group() -> str:
@@ -126,15 +132,32 @@ class SimProcess(_SimProcess):
         super().__init__(bench, link.cli_args("sim"), **kwargs)
 
 
+@contextmanager
+def load_socket_path():
+    """A fresh Unix socket path for the operator's load channel, short enough for ``AF_UNIX``, in a private
+    temporary directory (mode 0700) removed afterwards."""
+    folder = Path(tempfile.mkdtemp(prefix="vsb-op-"))
+    path = folder / "load.sock"
+    try:
+        yield check_socket_path(path)
+    finally:
+        if os.path.lexists(path):
+            os.unlink(path)      # a simulator killed before it removed its socket
+        folder.rmdir()
+
+
 class HostProcess(ManagedProcess):
-    """``vsbench run SEQUENCE --realtime`` on ``link`` as its own process (returns at once; see ``wait``)."""
+    """``vsbench run SEQUENCE --realtime`` on ``link`` as its own process (returns at once; see ``wait``).
+    ``load_socket``: tip loads go to the simulator serving that load channel (``--load-socket``)."""
 
     def __init__(self, sequence: str | Path, link: Link, out_dir: str | Path, *, bench: str | Path | None = None,
-                 seed: int = 0, extra: list[str] | None = None) -> None:
+                 seed: int = 0, extra: list[str] | None = None, load_socket: str | Path | None = None) -> None:
         argv = vsbench_argv("run", str(sequence), "--out", str(out_dir), *link.cli_args("host"), "--realtime",
                             "--seed", str(seed))
         if bench is not None:
             argv += ["--bench", str(bench)]
+        if load_socket is not None:
+            argv += ["--load-socket", str(load_socket)]
         argv += list(extra or [])
         super().__init__(argv, name=f"host[{Path(sequence).stem}]")
         self.out_dir = Path(out_dir)

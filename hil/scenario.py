@@ -7,18 +7,20 @@ on one link, watched by the independent listener; everything they left behind co
 
 Bench variants (``params`` per device name, ``per_device`` keys) and the ``[faults]`` table are written to
 ``tmp`` (the repository's benches are never touched); the faults go to ``vsbench sim --faults FILE``.
+The simulator process plays the operator who hangs tip loads (``apply_load``, ``measure_stiffness``): both
+processes get one private load-channel socket (``hil.harness.load_socket_path``).
 """
 from __future__ import annotations
 
 import json
 import re
 import time
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.bench_variant import dumps, write_variant
-from hil.harness import READY_TIMEOUT_S, HostProcess, Link, SimProcess
+from hil.harness import READY_TIMEOUT_S, HostProcess, Link, SimProcess, load_socket_path
 from hil.udp_drops import process_socket_drops
 
 SEQUENCES = Path(__file__).with_name("sequences")
@@ -94,12 +96,13 @@ def make_bench(src: Path, tmp: Path, *, params: dict[str, dict] | None = None,
 def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: dict | Path | None = None,
                  params: dict[str, dict] | None = None, per_device: dict[str, dict] | None = None, seed: int = 0,
                  timeout_s: float = 60.0, during=None, sim_log: bool = False,
-                 linger_s: float = 0.0, force: bool = False) -> ScenarioRun:
+                 linger_s: float = 0.0, force: bool = False, sim_operator: bool = True) -> ScenarioRun:
     """Start the simulator (faults from ``faults``), run ``sequence`` with ``vsbench run`` on ``link``, wait
     for it (``timeout_s``), stop the simulator, and collect the run directory.  ``during(host, sim)`` is
     called once the host process has started (e.g. to SIGKILL it); its return value goes to ``extra``.
     ``linger_s``: keep the simulator running this long (s) after the host exits.  The run goes to
-    ``tmp/run``; the host refuses one that already holds a recorded run unless ``force``."""
+    ``tmp/run``; the host refuses one that already holds a recorded run unless ``force``.  ``sim_operator``:
+    the simulator hangs the tip loads the host's operator asks for (False: the host's console operator)."""
     tmp.mkdir(parents=True, exist_ok=True)
     bench_path = make_bench(bench, tmp, params=params, per_device=per_device) if (params or per_device) else \
         write_variant(bench, tmp / "bench.toml")
@@ -120,8 +123,11 @@ def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: 
     together = link.interface != "slcan"
     host_args = ["--no-plots", "--quiet"] + (["--wait-devices", f"{READY_TIMEOUT_S:g}"] if together else []) \
         + (["--force"] if force else [])
-    with SimProcess(bench_path, link, seed=seed, extra=extra_args, wait=not together) as sim:
-        host = HostProcess(sequence, link, out, bench=bench_path, extra=host_args)
+    with ExitStack() as stack:
+        load_socket = stack.enter_context(load_socket_path()) if sim_operator else None
+        sim = stack.enter_context(SimProcess(bench_path, link, seed=seed, extra=extra_args, wait=not together,
+                                             load_socket=load_socket))
+        host = HostProcess(sequence, link, out, bench=bench_path, extra=host_args, load_socket=load_socket)
         started = time.time()
         watch = _DropWatch(sim.pid, host.pid).start()
         try:

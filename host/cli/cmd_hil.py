@@ -7,6 +7,8 @@ Starts ``vsbench sim`` on a fresh link (udp_multicast: a unique ff11:: group and
 socketcan: vcan0), runs ``vsbench run SEQUENCE`` against it in real time, watches the bus with an
 independent python-can listener (not on slcan), then prints the outcome: the run's exit and reason, the
 simulator's frame counts, frames the kernel dropped on either side's socket, and what the listener heard.
+The simulator plays the operator who hangs the tip loads of ``apply_load`` / ``measure_stiffness``: both
+processes get ``--load-socket`` on one private Unix socket (``protocol/load_channel.py``).
 Exit status: the run's (0 completed, 1 aborted), 2 on bad arguments.  The suite is ``pytest hil``.
 """
 from __future__ import annotations

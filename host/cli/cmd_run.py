@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-devices", type=float, default=None, metavar="S",
                         help="on a bus: wait up to S s for every device's first heartbeat before arming, for devices "
                              "powered up with the host (default: 5 heartbeat periods, at least 1 s)")
+    parser.add_argument("--load-socket", metavar="PATH",
+                        help="on a bus: the simulator process serving this Unix socket (vsbench sim --load-socket "
+                             "PATH) hangs the tip loads instead of a person at the console")
     parser.add_argument("--view", action="store_true", help="serve the live page beside the run (host.view)")
     parser.add_argument("--view-host", default="127.0.0.1", help="address the page binds (default 127.0.0.1)")
     parser.add_argument("--view-port", type=int, default=8765, help="port of the page (0: any free port)")
@@ -64,6 +67,14 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
         return _error("--interface needs --channel")
     if args.channel and not args.interface:
         return _error("--channel needs --interface")
+    if args.load_socket and not args.interface:
+        return _error("--load-socket needs --interface (embedded, the in-process simulator hangs the loads)")
+    if args.load_socket:
+        from protocol.load_channel import LoadChannelError, check_socket_path
+        try:
+            check_socket_path(args.load_socket)
+        except LoadChannelError as exc:
+            return _error(f"--load-socket: {exc}")
     if args.wait_devices is not None and not 0.0 < args.wait_devices <= 600.0:
         return _error(f"--wait-devices {args.wait_devices:g}: must be in (0, 600] s")
     if args.view and not (0 <= args.view_port <= 65535 and 0.0 <= args.view_speed <= 1000.0):
@@ -119,7 +130,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
         except Exception as exc:
             return _error(f"cannot open {cfg.interface} {cfg.channel}: {exc}")
         tick = None
-        operator = ConsoleOperator()
+        if args.load_socket:
+            from host.run.remote_operator import SimulatorProcessOperator
+            operator = SimulatorProcessOperator(args.load_socket, clock)
+        else:
+            operator = ConsoleOperator()
         mode = f"bus:{cfg.interface}:{cfg.channel}"
 
     rundir = RunDir(out, overwrite=args.force)

@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rt-priority", type=int, metavar="P",
                         help="run under SCHED_FIFO priority P (1-99) for low period jitter on a loaded machine; "
                              "needs CAP_SYS_NICE, otherwise a warning and normal scheduling")
+    parser.add_argument("--load-socket", metavar="PATH",
+                        help="play the operator who hangs tip loads: serve vsbench run --load-socket PATH on this "
+                             "Unix socket (protocol/load_channel.py)")
 
 
 # noqa reason (C901): linear CLI flow (argument checks, start, wait); split in a later refactor
@@ -93,6 +96,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     aurora_links: list = []
     qtm_servers: list = []
+    load_channel = None     # firmware_sim.load_channel.LoadChannelServer with --load-socket
     try:
         try:
             sim = Simulator(bench, bus, RealClock(), seed=args.seed, faults=args.faults, substep_s=args.substep,
@@ -118,6 +122,13 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
                 return usage(f"NDI Aurora: {exc}")
             aurora_links.append((fw, fw.host_config.serial_port, pty))
             served.append(f"ndi {fw.host_config.serial_port} -> {pty}")
+        if args.load_socket:
+            from firmware_sim.load_channel import LoadChannelError, LoadChannelServer
+            try:
+                load_channel = LoadChannelServer(sim.plant, args.load_socket, now=lambda: sim.t)
+            except LoadChannelError as exc:
+                return usage(str(exc))
+            served.append(f"load channel {args.load_socket}")
         if args.rt_priority is not None:
             import os
             try:
@@ -125,7 +136,7 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
             except (PermissionError, OSError, AttributeError) as exc:
                 print(f"vsbench sim: warning: --rt-priority not applied ({exc}); normal scheduling", file=sys.stderr)
         print(f"vsbench sim: ready {bench.name} on {cfg.interface} {cfg.channel} ({len(sim.devices)} devices)"
-              + "".join(f", {n}" + ("" if n.startswith("ndi") else " on 127.0.0.1") for n in served),
+              + "".join(f", {n}" + ("" if n.startswith(("ndi", "load")) else " on 127.0.0.1") for n in served),
               file=sys.stderr, flush=True)
         sim.run(stop, duration=args.duration)
         print(f"vsbench sim: stopped after {sim.t - sim.t0:.3f} s, {sim.frames_sent} frames sent, "
@@ -139,6 +150,8 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
             unlink_serial_port(link, pty)
         for fw in qtm_servers:
             fw.close()
+        if load_channel is not None:
+            load_channel.close()
         for s, h in old.items():
             signal.signal(s, h)
         bus.shutdown()

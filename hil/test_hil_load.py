@@ -1,0 +1,126 @@
+"""Tip loads in HIL: the simulator process plays the operator who hangs the weight, over the load channel
+(``protocol.load_channel``), so a stiffness measured across two processes means what it means embedded.
+
+In CI: one co-contracted bend of the PAM manipulator on its CANopen bench (CiA 401 regulators), a 9.81 N
+tip load, `vsbench run` against `vsbench sim` in real time over udp_multicast.  Its stiffness must agree
+within 5 % with the same sequence on the embedded simulator (simulated clock, in-process).  Without the
+load on the far plant the tracker sees only noise, and the stiffness is tens of kN/m instead of about
+60 N/m.
+
+Opt-in (``VSBENCH_CANOPEN_FULL=1``, about 5 minutes per link): the two full examples of the CANopen
+acceptance, `yang-sma-stiffening` on `yang-sma-canopen` and `pam-cocontraction` on
+`pam-manipulator-canopen`.  Each runs in HIL on both benches and is compared with the native bench's
+embedded run (every stiffness within 5 %, no malformed frame).  They run over udp_multicast and over
+SocketCAN vcan0, which skips with the kernel's reason where there is none.  Both tests give the
+project-protocol devices a 0.5 s watchdog and a 0.2 s heartbeat (see ``relaxed_watchdogs``).
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from hil.conftest import need_bench, need_runner, need_simulator
+from hil.harness import EXAMPLES, open_link
+from hil.scenario import run_scenario
+from protocol.bench_file import load_bench
+
+pytestmark = pytest.mark.realtime   # wall clock, processes, real sockets: run serially
+FULL = pytest.mark.skipif(os.environ.get("VSBENCH_CANOPEN_FULL") != "1",
+                          reason="set VSBENCH_CANOPEN_FULL=1 for the full CANopen examples in HIL (~5 min per link)")
+REL = 0.05
+RELAXED_WATCHDOG_S = 0.5
+RELAXED_HEARTBEAT_S = 0.2
+PAM_BEND = """[sequence]
+name = "pam-bend-load"
+bench = "{bench}"
+description = "one co-contracted bend of the PAM manipulator, stiffness under a 9.81 N tip load"
+[[steps]]
+type = "set_pressures"
+name = "bend"
+pressures = {{ "pam:e" = 10000.0, "pam:c1" = 70000.0, "pam:c2" = 15000.0, "pam:c3" = 15000.0 }}
+settle_s = 0.5
+[[steps]]
+type = "measure_stiffness"
+name = "tip-9.81N"
+force_n = [0.0, 0.0, 9.81]
+settle_s = 1.0
+"""
+
+
+def embedded(sequence: Path, bench: Path, out: Path) -> dict:
+    """The sequence on the embedded simulator (simulated clock, in-process): its summary."""
+    from host.cli.main import main
+
+    code = main(["run", str(sequence), "--bench", str(bench), "--out", str(out), "--quiet", "--no-plots"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 0, summary.get("reason")
+    return summary
+
+
+def stiffnesses(summary: dict) -> list[float]:
+    return [r["stiffness_n_per_m"] for r in summary["metrics"]["stiffness"]]
+
+
+def relaxed_watchdogs(bench: Path) -> dict:
+    """per_device overrides for the project-protocol devices: watchdog 0.5 s instead of 0.1 s, heartbeat every
+    0.2 s (host's loss limit 0.6 s).  A loaded 2-core machine stalls a process for 0.1-0.3 s.  Watchdogs and
+    heartbeats are not this test's subject and do not enter a stiffness."""
+    return {d.name: {"watchdog_timeout_s": RELAXED_WATCHDOG_S, "heartbeat_period_s": RELAXED_HEARTBEAT_S}
+            for d in load_bench(bench).devices if d.driver == "vsbench"}
+
+
+def hil(sequence: Path, bench: Path, interface: str, tmp: Path, timeout_s: float):
+    with open_link(interface) as link:
+        run = run_scenario(sequence, bench, link, tmp, timeout_s=timeout_s, per_device=relaxed_watchdogs(bench))
+    with run.unless_frames_were_dropped():
+        assert run.rc == 0, run.describe()
+        assert run.summary["malformed_frames"] == 0
+        assert "load channel" in run.sim_stderr, run.sim_stderr
+    return run
+
+
+def test_hil_stiffness_under_a_tip_load_agrees_with_the_embedded_run(tmp_path):
+    need_simulator()
+    need_runner()
+    bench = need_bench("pam-manipulator-canopen")
+    seq = tmp_path / "pam-bend-load.toml"
+    seq.write_text(PAM_BEND.format(bench=bench))
+    reference = stiffnesses(embedded(seq, bench, tmp_path / "embedded"))
+    run = hil(seq, bench, "udp_multicast", tmp_path / "hil", timeout_s=60)
+    loads = [e["force_n"] for e in run.events_of("load")]
+    with run.unless_frames_were_dropped():
+        assert loads == [[0.0, 0.0, 9.81], [0.0, 0.0, 0.0]], run.describe()
+        measured = stiffnesses(run.summary)
+        assert len(measured) == len(reference) == 1
+        assert measured == pytest.approx(reference, rel=REL), \
+            f"HIL {measured} N/m vs embedded {reference} N/m: the tip load did not reach the simulator's plant?"
+
+
+@FULL
+@pytest.mark.parametrize("interface", ["udp_multicast", "socketcan"])
+@pytest.mark.parametrize(
+    "example,native,canopen",
+    [
+        ("yang-sma-stiffening", "yang-sma", "yang-sma-canopen"),
+        ("pam-cocontraction", "pam-manipulator", "pam-manipulator-canopen"),
+    ],
+)
+def test_full_example_in_hil_on_both_benches_matches_the_native_embedded_run(tmp_path, interface, example, native,
+                                                                             canopen):
+    need_simulator()
+    need_runner()
+    if interface == "socketcan":
+        open_link("socketcan").close()        # LinkUnavailable -> skipped with the kernel's reason
+    seq = EXAMPLES / f"{example}.toml"
+    reference = stiffnesses(embedded(seq, need_bench(native), tmp_path / "embedded-native"))
+    rows = {}
+    for bench in (native, canopen):
+        run = hil(seq, need_bench(bench), interface, tmp_path / f"hil-{bench}", timeout_s=400)
+        rows[bench] = stiffnesses(run.summary)
+    print(f"\n{example} over {interface}: embedded {native} {reference}; " +
+          "; ".join(f"HIL {b} {v}" for b, v in rows.items()))
+    for bench, measured in rows.items():
+        assert measured == pytest.approx(reference, rel=REL), f"HIL on {bench}: {measured} vs embedded {reference}"
