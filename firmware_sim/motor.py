@@ -20,6 +20,7 @@ from firmware_sim.params import Table
 
 DISABLE, POSITION, VELOCITY, CURRENT = 0, 1, 2, 3
 LIMIT_MARGIN_M = 0.5e-3     # assumed: hard-limit switch 0.5 mm beyond the configured soft limit
+STALL_DRIFT_MAX_A = 1e-5    # a stalled drive whose current winds up by less per substep (10 mA/s) may sleep
 
 
 @dataclass(frozen=True)
@@ -101,9 +102,22 @@ class _MotorBase(Firmware):
 
     def _init_physics(self) -> None:
         self.power_on_config["lead"] = self.model.lead_m_per_rev or self.power_on_config["lead"]
-        self.external_force_n = 0.0
+        self._external_force_n = 0.0
         self.x = 0.0            # true carriage position, m
         self.v = 0.0            # true carriage velocity, m/s
+
+    @property
+    def external_force_n(self) -> float:
+        """The robot's axial force on the carriage, N (set by the plant)."""
+        return self._external_force_n
+
+    @external_force_n.setter
+    def external_force_n(self, value: float) -> None:
+        # the one input of the physics that reaches the device without a frame or a fault event: a change
+        # wakes a device the event stepping had left asleep (``physics_wake``)
+        if value != self._external_force_n:
+            self.wake_t = -math.inf
+        self._external_force_n = value
 
     def _reset_physics_outputs(self) -> None:
         self.mode = DISABLE
@@ -194,6 +208,10 @@ class DcMotorFirmware(_MotorBase):
         self.profile_v = 0.0
         self.stopping = False
         self.rad_per_m = 2 * math.pi / m.lead_m_per_rev
+        self._still: tuple | None = None       # inputs of the last substep that left the drive at rest (physics_wake)
+        self._drift: tuple[float, float] | None = None   # (di, dintegral) per substep of a stalled drive's wind-up
+        self._drift_until = math.inf           # how far that wind-up is safe to integrate in closed form, s
+        self._physics_t = -math.inf            # time of the last physics substep
         self.back_efficiency = max(0.0, 2.0 - 1.0 / m.screw_efficiency)   # <= 0.5 forward: self-locking
         wb = 2 * math.pi * m.velocity_bandwidth_hz
         self.kp_v = m.inertia_kgm2 * wb / m.torque_constant_nm_a
@@ -206,16 +224,33 @@ class DcMotorFirmware(_MotorBase):
         self.integral = 0.0
         self.profile = self.x
         self.profile_v = 0.0
+        self._still = self._drift = None
 
     def supply_voltage(self) -> float:
         return self.model.supply_voltage_v
 
     def physics_wake(self, t: float) -> float:
-        """``inf`` once disabled and at rest (physics would only write the same zeros again)."""
+        """``inf`` once disabled and at rest (physics would only write the same zeros again), or at a fixed
+        point of the cascade: the last substep left every state variable as it was, and its inputs (mode,
+        target, load, saturation) are still the same, so every further substep would do the same.  A drive
+        holding its position against a load the self-locking screw carries is such a point but for its PI
+        integrator, which winds up by a constant amount per substep while the carriage stays stalled: it
+        sleeps too, up to the horizon within which the wind-up cannot free the carriage, and the skipped
+        substeps' wind-up is added in closed form when it wakes (:meth:`_catch_up`).  The plant's next force
+        change wakes it through ``external_force_n``, a frame or a fault event through the simulator."""
         idle = (self.mode == DISABLE and not self.stopping and self.omega == 0.0 and self.i == 0.0
                 and self.integral == 0.0 and self.v == 0.0 and self.profile == self.x and self.profile_v == 0.0
                 and not self.at_limit and self.following_error == 0.0)
-        return math.inf if idle else t
+        if idle:
+            return math.inf
+        if self._still is not None and self._still == self._physics_inputs():
+            return self._drift_until if self._drift is not None else math.inf
+        return t
+
+    def _physics_inputs(self) -> tuple:
+        """What the cascade reads besides its own state and the configuration (which changes only by a
+        frame, after which the device is ticked anyway)."""
+        return (self.mode, self.stopping, self.target, self._external_force_n, self.saturation_limit)
 
     def measured_position(self) -> float:
         q = self.model.lead_m_per_rev / self.model.encoder_counts_per_rev
@@ -232,10 +267,17 @@ class DcMotorFirmware(_MotorBase):
         imax = config["max_current"]
         vmax = config["max_velocity"]
         lo, hi = config["position_min"], config["position_max"]
+        if self._drift is not None:
+            self._catch_up(t, dt)
+        self._physics_t = t
         mode = self.mode
         omega = self.omega
         x = self.x
+        inputs = (mode, self.stopping, self.target, self._external_force_n, self.saturation_limit)
+        i_before, integral_before = self.i, self.integral
+        before = (self.profile, self.profile_v, self.v, self.at_limit, self.saturated, self.following_error)
         self.at_limit = False
+        self._still = None
         following_error = 0.0
         if mode == DISABLE:
             if self.stopping and abs(omega) > 1e-2:      # quick stop until below 0.01 rad/s, then hold
@@ -305,7 +347,7 @@ class DcMotorFirmware(_MotorBase):
         i = self.i = i_sp + (self.i - i_sp) * decay
         drive = kt * i
         direction = (omega > 0) - (omega < 0) or (drive > 0) - (drive < 0)
-        f = self.external_force_n
+        f = self._external_force_n
         rad_per_m = self.rad_per_m
         if direction and f * direction < 0:
             load = f / (rad_per_m * m.screw_efficiency)          # the motor lifts the load through the screw
@@ -317,11 +359,48 @@ class DcMotorFirmware(_MotorBase):
             omega_new = 0.0                                           # stops at zero; the next step decides
         self.omega = omega_new
         v = self.v = omega_new / rad_per_m
-        x = self.x = x + v * dt
+        x_new = self.x = x + v * dt
         if mode == POSITION and following_error and abs(following_error) > config["max_following_error"]:
             self.raise_fault(t, "FOLLOWING_ERROR", detail=self.pid("max_following_error"), value=following_error)
-        if x > hi + LIMIT_MARGIN_M or x < lo - LIMIT_MARGIN_M:
+        if x_new > hi + LIMIT_MARGIN_M or x_new < lo - LIMIT_MARGIN_M:
             self._check_limits(t)
+        if (omega_new == omega and x_new == x
+                and before == (self.profile, self.profile_v, v, self.at_limit, saturated, following_error)
+                and self._physics_inputs() == inputs):     # (a fault raised above changed the mode: not at rest)
+            di, dintegral = i - i_before, self.integral - integral_before
+            if di == 0.0 and dintegral == 0.0:
+                self._still = inputs                       # a fixed point
+            elif omega == 0.0 and direction and torque * direction < 0.0 and self.saturation_limit is None:
+                self._stalled(t, dt, inputs, di, dintegral, i, i_sp, -torque * direction,
+                              min(imax - 1e-12, headroom))
+
+    def _stalled(self, t: float, dt: float, inputs: tuple, di: float, dintegral: float, i: float, i_sp: float,
+                 margin_nm: float, cap_a: float) -> None:
+        """The carriage is stalled (the load through the self-locking screw beats the drive by ``margin_nm``)
+        and only the current and the integrator move, by ``di`` and ``dintegral`` per substep.  Sleep for
+        half the substeps within which that wind-up could free the carriage (|drive| reaching the load),
+        let the current cross zero (the screw would then be back-driven), or reach the integrator's clip
+        or saturation (``cap_a``); not at all when the drift is not yet the steady one or is large."""
+        if max(abs(di), abs(dintegral)) > STALL_DRIFT_MAX_A or abs(di - dintegral) > 1e-6 * abs(dintegral):
+            return
+        rate = abs(dintegral)
+        room = [margin_nm / (self.model.torque_constant_nm_a * abs(di)) if di else math.inf,
+                (cap_a - abs(self.integral)) / rate if rate else math.inf,
+                (cap_a - abs(i_sp)) / rate if rate else math.inf]
+        if di * i < 0.0:
+            room.append(abs(i) / abs(di))
+        n = int(0.5 * min(room))
+        if n >= 2:
+            self._still, self._drift, self._drift_until = inputs, (di, dintegral), t + n * dt
+
+    def _catch_up(self, t: float, dt: float) -> None:
+        """Add the wind-up of the substeps skipped while stalled (closed form: a constant step per substep)."""
+        di, dintegral = self._drift
+        self._drift = None
+        n = round((t - self._physics_t) / dt) - 1
+        if n > 0:
+            self.i += n * di
+            self.integral += n * dintegral
 
 
 def _clip(value: float, limit: float) -> float:
