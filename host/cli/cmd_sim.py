@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from host.cli.errors import CliError, reports_errors
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bench", required=True, help="bench file (benches/*.toml)")
@@ -40,48 +42,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "Unix socket (protocol/load_channel.py)")
 
 
-# noqa reason (C901): linear CLI flow (argument checks, start, wait); split in a later refactor
-def run(args: argparse.Namespace) -> int:  # noqa: C901
+@reports_errors("sim")
+def run(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from firmware_sim.simulator import Simulator
-    from protocol.bench_file import load_bench
-    from protocol.clock import RealClock
-    from protocol.tomlfile import FileError
-    from protocol.trafficlog import FrameLog, LogFormatError
-    from protocol.transport import DEFAULT_UDP_PORT, BusConfig, TransportError, open_bus
-
-    def usage(msg: str) -> int:
-        print(f"vsbench sim: error: {msg}", file=sys.stderr)
-        return 2
-
-    if args.duration is not None and not args.duration > 0:
-        return usage(f"--duration {args.duration}: must be > 0")
-    if not 1e-5 <= args.substep <= 0.01:
-        return usage(f"--substep {args.substep}: must be in [1e-5, 0.01] s")
-    if args.natnet_port is not None and not 0 <= args.natnet_port <= 65534:
-        return usage(f"--natnet-port {args.natnet_port}: must be 0..65534 (0: any free port)")
-    if args.qtm_port is not None and not 0 <= args.qtm_port <= 65535:
-        return usage(f"--qtm-port {args.qtm_port}: must be 0..65535 (0: any free port)")
-    if args.rt_priority is not None and not 1 <= args.rt_priority <= 99:
-        return usage(f"--rt-priority {args.rt_priority}: must be 1..99")
-    try:
-        bench = load_bench(args.bench)
-        cfg = BusConfig(interface=args.interface or bench.interface, channel=args.channel or bench.channel,
-                        bitrate=args.bitrate or bench.bitrate, port=args.port or DEFAULT_UDP_PORT,
-                        slcan_adapter=True)   # over a serial line the simulator is the adapter's end
-    except (FileError, TransportError) as exc:
-        return usage(str(exc))
+    _check_arguments(args)
+    bench, cfg = _bench_and_bus(args)
     from models import jit
 
     jit.first_use(bench.robot, long_running=True)  # cold cache: interpreted plant until the background compile ends
-    log = None
+    log = _open_log(args)
     try:
-        log = FrameLog(args.log) if args.log else None
-    except LogFormatError as exc:
-        return usage(str(exc))
-    try:
+        from protocol.transport import open_bus
+
         bus = open_bus(cfg)
     except Exception as exc:
         if log:
@@ -94,47 +68,11 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
         stop.set()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    aurora_links: list = []
-    qtm_servers: list = []
-    load_channel = None     # firmware_sim.load_channel.LoadChannelServer with --load-socket
+    closers: list = []          # what the servers beside the simulator need closed, in order
     try:
-        try:
-            sim = Simulator(bench, bus, RealClock(), seed=args.seed, faults=args.faults, substep_s=args.substep,
-                            log=log)
-        except FileError as exc:
-            return usage(str(exc))
-        try:
-            served = [f"natnet {fw.attach_udp(args.natnet_port, args.natnet_port and args.natnet_port + 1)}"
-                      for fw in sim.devices.values() if getattr(fw, "serves", None) == "natnet"]
-            for fw in [fw for fw in sim.devices.values() if getattr(fw, "serves", None) == "qtm"]:
-                served.append(f"qtm {fw.attach_tcp(args.qtm_port)}")
-                qtm_servers.append(fw)
-        except OSError as exc:
-            return usage(f"tracker server on 127.0.0.1: {exc}")
-        from firmware_sim.ndi_tracker import link_serial_port, unlink_serial_port
-
-        for fw in [fw for fw in sim.devices.values() if getattr(fw, "serves", None) == "ndi"]:   # an Aurora
-            pty = fw.attach_pty()
-            try:
-                link_serial_port(fw.host_config.serial_port, pty)
-            except OSError as exc:
-                fw.close()
-                return usage(f"NDI Aurora: {exc}")
-            aurora_links.append((fw, fw.host_config.serial_port, pty))
-            served.append(f"ndi {fw.host_config.serial_port} -> {pty}")
-        if args.load_socket:
-            from firmware_sim.load_channel import LoadChannelError, LoadChannelServer
-            try:
-                load_channel = LoadChannelServer(sim.plant, args.load_socket, now=lambda: sim.t)
-            except LoadChannelError as exc:
-                return usage(str(exc))
-            served.append(f"load channel {args.load_socket}")
-        if args.rt_priority is not None:
-            import os
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
-            except (PermissionError, OSError, AttributeError) as exc:
-                print(f"vsbench sim: warning: --rt-priority not applied ({exc}); normal scheduling", file=sys.stderr)
+        sim = _simulator(args, bench, bus, log)
+        served = _serve_trackers(args, sim, closers) + _serve_load_channel(args, sim, closers)
+        _set_rt_priority(args)
         print(f"vsbench sim: ready {bench.name} on {cfg.interface} {cfg.channel} ({len(sim.devices)} devices)"
               + "".join(f", {n}" + ("" if n.startswith(("ndi", "load")) else " on 127.0.0.1") for n in served),
               file=sys.stderr, flush=True)
@@ -145,15 +83,115 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
                  if getattr(bus, "frames_not_forwarded", 0) else ""), file=sys.stderr)
         return 0
     finally:
-        for fw, link, pty in aurora_links:
-            fw.close()
-            unlink_serial_port(link, pty)
-        for fw in qtm_servers:
-            fw.close()
-        if load_channel is not None:
-            load_channel.close()
+        for close in closers:
+            close()
         for s, h in old.items():
             signal.signal(s, h)
         bus.shutdown()
         if log:
             log.close()
+
+
+def _check_arguments(args: argparse.Namespace) -> None:
+    if args.duration is not None and not args.duration > 0:
+        raise CliError(f"--duration {args.duration}: must be > 0")
+    if not 1e-5 <= args.substep <= 0.01:
+        raise CliError(f"--substep {args.substep}: must be in [1e-5, 0.01] s")
+    if args.natnet_port is not None and not 0 <= args.natnet_port <= 65534:
+        raise CliError(f"--natnet-port {args.natnet_port}: must be 0..65534 (0: any free port)")
+    if args.qtm_port is not None and not 0 <= args.qtm_port <= 65535:
+        raise CliError(f"--qtm-port {args.qtm_port}: must be 0..65535 (0: any free port)")
+    if args.rt_priority is not None and not 1 <= args.rt_priority <= 99:
+        raise CliError(f"--rt-priority {args.rt_priority}: must be 1..99")
+
+
+def _bench_and_bus(args: argparse.Namespace):
+    """(bench, BusConfig): the bench file and its [bus], overridden by the arguments."""
+    from protocol.bench_file import load_bench
+    from protocol.tomlfile import FileError
+    from protocol.transport import DEFAULT_UDP_PORT, BusConfig, TransportError
+
+    try:
+        bench = load_bench(args.bench)
+        cfg = BusConfig(interface=args.interface or bench.interface, channel=args.channel or bench.channel,
+                        bitrate=args.bitrate or bench.bitrate, port=args.port or DEFAULT_UDP_PORT,
+                        slcan_adapter=True)   # over a serial line the simulator is the adapter's end
+    except (FileError, TransportError) as exc:
+        raise CliError(str(exc)) from None
+    return bench, cfg
+
+
+def _open_log(args: argparse.Namespace):
+    from protocol.trafficlog import FrameLog, LogFormatError
+
+    try:
+        return FrameLog(args.log) if args.log else None
+    except LogFormatError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _simulator(args: argparse.Namespace, bench, bus, log):
+    from firmware_sim.simulator import Simulator
+    from protocol.clock import RealClock
+    from protocol.tomlfile import FileError
+
+    try:
+        return Simulator(bench, bus, RealClock(), seed=args.seed, faults=args.faults, substep_s=args.substep, log=log)
+    except FileError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _serve_trackers(args: argparse.Namespace, sim, closers: list) -> list[str]:
+    """Start the servers of the bench's host-read trackers (NatNet and QTM on 127.0.0.1, an NDI Aurora on a pty
+    linked at its serial_port); their closing goes to ``closers``; returns what is served, for the ready line."""
+    served = []
+    try:
+        served = [f"natnet {fw.attach_udp(args.natnet_port, args.natnet_port and args.natnet_port + 1)}"
+                  for fw in sim.devices.values() if getattr(fw, "serves", None) == "natnet"]
+        for fw in [fw for fw in sim.devices.values() if getattr(fw, "serves", None) == "qtm"]:
+            served.append(f"qtm {fw.attach_tcp(args.qtm_port)}")
+            closers.append(fw.close)
+    except OSError as exc:
+        raise CliError(f"tracker server on 127.0.0.1: {exc}") from None
+    from firmware_sim.ndi_tracker import link_serial_port, unlink_serial_port
+
+    for fw in [fw for fw in sim.devices.values() if getattr(fw, "serves", None) == "ndi"]:   # an Aurora
+        pty = fw.attach_pty()
+        try:
+            link_serial_port(fw.host_config.serial_port, pty)
+        except OSError as exc:
+            fw.close()
+            raise CliError(f"NDI Aurora: {exc}") from None
+
+        def close_aurora(fw=fw, link=fw.host_config.serial_port, pty=pty) -> None:
+            fw.close()
+            unlink_serial_port(link, pty)
+
+        closers.append(close_aurora)
+        served.append(f"ndi {fw.host_config.serial_port} -> {pty}")
+    return served
+
+
+def _serve_load_channel(args: argparse.Namespace, sim, closers: list) -> list[str]:
+    """With --load-socket, the operator who hangs the tip loads (firmware_sim.load_channel) on that socket."""
+    if not args.load_socket:
+        return []
+    from firmware_sim.load_channel import LoadChannelError, LoadChannelServer
+
+    try:
+        server = LoadChannelServer(sim.plant, args.load_socket, now=lambda: sim.t)
+    except LoadChannelError as exc:
+        raise CliError(str(exc)) from None
+    closers.append(server.close)
+    return [f"load channel {args.load_socket}"]
+
+
+def _set_rt_priority(args: argparse.Namespace) -> None:
+    if args.rt_priority is None:
+        return
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+    except (PermissionError, OSError, AttributeError) as exc:
+        print(f"vsbench sim: warning: --rt-priority not applied ({exc}); normal scheduling", file=sys.stderr)
