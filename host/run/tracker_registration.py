@@ -27,40 +27,41 @@ from host.trackers.registration import fit_similarity
 MODEL_ROBOTS = ("tendon",)      # robots whose tip the host can compute from measured tensions
 
 
-def check_register_tracker(v, bench, fields, kp, what) -> None:
-    """Validation of a register_tracker step (``v``: the sequence validator, for its file:line errors)."""
+def check_register_tracker(c, fields) -> None:
+    """Validation of a register_tracker step (``c``: the validator's ``StepCheck``, for its file:line errors)."""
+    bench = c.bench
     trackers = bench.of_class("tracker")
     if not trackers or trackers[0].on_bus:
-        raise v.fail(kp, f"{what}: registering needs a host-side tracker (driver natnet, ndi or qtm)")
+        raise c.error("registering needs a host-side tracker (driver natnet, ndi or qtm)")
     if fields["using"] == "base_markers":
         if "base_markers_m" not in trackers[0].tracker:
-            raise v.fail((*kp, "using"), f"{what}: using base_markers needs base_markers_m in the tracker's "
-                                         f"[devices.tracker]")
+            raise c.error("using base_markers needs base_markers_m in the tracker's [devices.tracker]", "using")
         return
     if bench.robot not in MODEL_ROBOTS:
-        raise v.fail((*kp, "using"), f"{what}: using tip_poses needs the model's tip from measured tensions: "
-                                     f"robot(s) {', '.join(MODEL_ROBOTS)} only, not {bench.robot!r}")
+        raise c.error(f"using tip_poses needs the model's tip from measured tensions: robot(s) "
+                      f"{', '.join(MODEL_ROBOTS)} only, not {bench.robot!r}", "using")
     roles, flat = fields["roles"], fields["pose_setpoints_m"]
     if not roles or not flat:
-        raise v.fail(kp, f"{what}: using tip_poses needs roles and pose_setpoints_m")
+        raise c.error("using tip_poses needs roles and pose_setpoints_m")
     if len(flat) % len(roles) or len(flat) // len(roles) < 3:
-        raise v.fail((*kp, "pose_setpoints_m"), f"{what}: field pose_setpoints_m: {len(flat)} values are not "
-                                                f"3 or more poses of {len(roles)} setpoints (one per role)")
+        raise c.error(f"field pose_setpoints_m: {len(flat)} values are not 3 or more poses of {len(roles)} "
+                      f"setpoints (one per role)", "pose_setpoints_m")
     from host.sequence.validate import device_param, find_device, paired_loadcell
 
     for i, value in enumerate(flat):
         entry = find_device(bench, roles[i % len(roles)])
         lo, hi = device_param(bench, entry, "position_min"), device_param(bench, entry, "position_max")
         if not lo <= value <= hi:
-            raise v.fail((*kp, "pose_setpoints_m"), f"{what}: field pose_setpoints_m[{i}]: {value:g} m for "
-                                                    f"{entry.role} outside [{lo:g}, {hi:g}] m")
+            raise c.error(f"field pose_setpoints_m[{i}]: {value:g} m for {entry.role} outside [{lo:g}, {hi:g}] m",
+                          "pose_setpoints_m")
     for d in bench.of_class("motor"):
         if d.role.startswith("tendon:") and paired_loadcell(bench, d) is None:
-            raise v.fail(kp, f"{what}: using tip_poses: tendon {d.role} has no load cell to measure its tension")
+            raise c.error(f"using tip_poses: tendon {d.role} has no load cell to measure its tension")
 
 
 def register_tracker(runner, step, f, abort):
-    """Generator run by the runner (``yield`` once per control cycle); ``abort(reason)`` raises."""
+    """Generator run by the step (``yield`` once per control cycle); ``runner``: its
+    ``host.run.steps.context.StepContext``; ``abort(reason)`` raises."""
     tracker = runner.node.proxies[runner.bench.of_class("tracker")[0].name]
     if f["using"] == "base_markers":
         known = tracker.config.base_markers_m

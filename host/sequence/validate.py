@@ -6,8 +6,11 @@ import math
 import re
 from pathlib import Path
 
-from host.sequence.schema import REQUIRED, STEP_TYPES, STIFFEN_METHODS, F, Ref, Sequence, Step, fields_of
+import host.sequence.registry as registry
+from host.sequence.registry import StepType
+from host.sequence.schema import COMMON, REQUIRED, F, Ref, Sequence, Step
 from protocol.bench_file import Bench, load_bench
+from protocol.toml_table import check_unknown
 from protocol.tomlfile import FileError, TomlFile
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -76,45 +79,48 @@ class _Validator:
         stype = raw.get("type")
         name = raw.get("name") if isinstance(raw.get("name"), str) else None
         what = f"step {label}" + (f" ({stype} {name!r})" if name else f" ({stype})" if isinstance(stype, str) else "")
-        if stype is None:
-            raise self.fail(kp, f"{what}: missing field 'type' (one of {', '.join(STEP_TYPES)})")
-        if stype not in STEP_TYPES:
-            raise self.fail((*kp, "type"), f"{what}: unknown step type {stype!r} (known: {', '.join(STEP_TYPES)})")
-        method = None
-        if stype == "stiffen":
-            method = raw.get("method")
-            if method is None:
-                raise self.fail(kp, f"{what}: missing field 'method' (one of {', '.join(STIFFEN_METHODS)})")
-            if method not in STIFFEN_METHODS:
-                raise self.fail((*kp, "method"), f"{what}: field method: unknown stiffening method {method!r} "
-                                                 f"(known: {', '.join(STIFFEN_METHODS)})")
-        spec = fields_of(stype, method)
+        step_type = self.step_type(raw, kp, what)
+        spec = {**COMMON, **step_type.specs()}
         for key in raw:
             if key not in spec:
                 raise self.fail((*kp, key), f"{what}: unknown field {key!r} (fields of {stype}: "
                                             f"{', '.join(k for k in spec if k != 'type')})")
-        fields: dict = {}
-        inner_scope = dict(scope)
-        if stype == "sweep" or stype == "repeat":
-            var = raw.get("variable")
+        if step_type.variable is not None:
+            var = raw.get(step_type.variable)
             if var is not None and (not isinstance(var, str) or not _IDENT.match(var)):
-                raise self.fail((*kp, "variable"), f"{what}: field variable: {var!r} is not a name "
-                                                   f"(letters, digits, _)")
-        for key, f in spec.items():
-            if key == "steps":
-                continue
-            fields[key] = self.field(raw, kp, key, f, what, scope)
-        if stype == "sweep":
-            inner_scope[fields["variable"]] = list(fields["values"])
-        if stype == "repeat" and fields.get("variable"):
-            inner_scope[fields["variable"]] = [float(i) for i in range(int(fields["count"]))]
-        self.cross_checks(stype, fields, raw, kp, what, scope)
+                raise self.fail((*kp, step_type.variable), f"{what}: field {step_type.variable}: {var!r} is not a "
+                                                           f"name (letters, digits, _)")
+        for key, f in COMMON.items():
+            self.field(raw, kp, key, f, what, scope)
+        values = {key: self.field(raw, kp, key, f, what, scope) for key, f in step_type.Fields.specs().items()}
+        fields = step_type.Fields(**values)
+        fields = step_type.check(fields, StepCheck(self, kp, what, scope, raw)) or fields
         children = []
-        if "steps" in spec:
+        if step_type.nested:
             if "steps" not in raw:
                 raise self.fail(kp, f"{what}: missing field 'steps' (nested [[steps.steps]] tables)")
+            inner_scope = {**scope, **step_type.body_scope(fields)}
             children = self.steps(raw["steps"], (*kp, "steps"), inner_scope, f"{label}.")
         return Step(stype, name or f"{stype}{label}", fields, self.lines.where(kp), label, kp, children)
+
+    def step_type(self, raw: dict, kp: tuple, what: str) -> StepType:
+        """The registered type of a step table (and its method), or a file:line error naming the known ones."""
+        stype, known = raw.get("type"), registry.types()
+        if stype is None:
+            raise self.fail(kp, f"{what}: missing field 'type' (one of {', '.join(known)})")
+        if stype not in known:
+            raise self.fail((*kp, "type"), f"{what}: unknown step type {stype!r} (known: {', '.join(known)})")
+        methods = registry.methods(stype)
+        if not methods:
+            return registry.lookup(stype)
+        method = raw.get("method")
+        if method is None:
+            raise self.fail(kp, f"{what}: missing field 'method' (one of {', '.join(methods)})")
+        if method not in methods:
+            kind = registry.lookup(stype, methods[0]).method_kind
+            raise self.fail((*kp, "method"), f"{what}: field method: unknown {kind} {method!r} "
+                                             f"(known: {', '.join(methods)})")
+        return registry.lookup(stype, method)
 
     # -- fields ------------------------------------------------------------------------------
     def _scalar_field(self, value, at: tuple, label: str, f: F):
@@ -251,82 +257,30 @@ class _Validator:
                                 f"(known: {', '.join(sorted(names))})")
         return f"{entry.role}.{sig}"
 
-    # -- rules across fields -----------------------------------------------------------------
-    # noqa reason (C901): one cross-check per step type, each with its own message
-    def cross_checks(self, stype: str, fields: dict, raw: dict, kp: tuple, what: str, scope: dict) -> None:  # noqa: C901
-        b = self.bench
-        if stype == "move":
-            if (fields["setpoints"] is None) == (fields["tip"] is None):
-                raise self.fail(kp, f"{what}: give exactly one of 'setpoints' (actuator positions) or 'tip' "
-                                    f"(target through the model inverse)")
-            if fields["tip"] is not None:
-                from host.sequence.feedforward import InverseError, inverse_for
-                at = (*kp, "tip")
-                if any(isinstance(v, Ref) for v in fields["tip"]):
-                    raise self.fail(at, f"{what}: field tip: a tip target must be literal numbers (its "
-                                        f"inverse is solved and checked before the run)")
-                try:
-                    inverse = inverse_for(b)
-                except InverseError as exc:
-                    raise self.fail(at, f"{what}: field tip: {exc}") from None
-                if inverse is None:
-                    raise self.fail(at, f"{what}: field tip: no feedforward inverse is available for "
-                                        f"robot {b.robot!r}; give actuator 'setpoints' instead")
-                try:
-                    setpoints, detail = inverse(fields["tip"])
-                except InverseError as exc:
-                    raise self.fail(at, f"{what}: field tip {fields['tip']}: {exc}") from None
-                for role, value in setpoints.items():
-                    entry = self.device(role, at, f"{what}: field tip", ("motor",))
-                    lo, hi = self.limits("motor_position", entry, at, f"{what}: field tip")
-                    if not lo <= value <= hi:
-                        raise self.fail(at, f"{what}: field tip {fields['tip']}: the inverse needs {role} at "
-                                            f"{value:g} m, outside [{lo:g}, {hi:g}] m")
-                fields["tip_setpoints"] = setpoints
-                fields["tip_inverse"] = detail
-        if stype == "track_tip":
-            from host.sequence.feedforward import TIP_TRACKING
-            if b.robot not in TIP_TRACKING:
-                raise self.fail((*kp, "tip"), f"{what}: field tip: closed-loop tip tracking is wired for robot(s) "
-                                              f"{', '.join(TIP_TRACKING)} only, not {b.robot!r}")
-            if any(isinstance(v, Ref) for v in fields["tip"]):
-                raise self.fail((*kp, "tip"), f"{what}: field tip: a tip target must be literal numbers")
-            if not b.of_class("tracker"):
-                raise self.fail((*kp, "tip"), f"{what}: bench {b.name} has no tracker to close the loop on")
-        if stype == "stiffen" and fields["method"] == "sma":
-            roles = fields["roles"] or [d.role for d in b.of_class("sma")]
-            if not roles:
-                raise self.fail((*kp, "method"), f"{what}: bench {b.name} has no SMA driver")
-            hi = min(device_param(b, find_device(b, r), "max_current") for r in roles)
-            self.number(raw["current_a"], (*kp, "current_a"), f"{what}: field current_a",
-                        F("number", unit="A", lo=0.0, hi=hi), scope)
-            fields["roles"] = roles
-        if stype == "stiffen" and fields["method"] == "erem_lock":
-            fields["roles"] = fields["roles"] or [d.role for d in b.of_class("lock")]
-            if not fields["roles"]:
-                raise self.fail((*kp, "method"), f"{what}: bench {b.name} has no lock servo")
-        if stype == "stiffen" and fields["method"] == "pam_cocontraction":
-            if (fields["pressures"] is None) == (fields["delta_pa"] is None):
-                raise self.fail(kp, f"{what}: give exactly one of 'pressures' or 'delta_pa'")
-            if fields["delta_pa"] is not None and not [d for d in b.of_class("regulator") if
-                                                       d.role.startswith("pam:c")]:
-                raise self.fail((*kp, "delta_pa"), f"{what}: field delta_pa: bench has no contractile "
-                                                   f"regulator (roles pam:c*)")
-        if stype == "register_tracker":
-            from host.run.tracker_registration import check_register_tracker
 
-            check_register_tracker(self, b, fields, kp, what)
-        if stype == "measure_pose" and not b.of_class("tracker"):
-            raise self.fail(kp, f"{what}: measuring the pose needs a tracker on the bench")
-        if stype in ("measure_stiffness",):
-            if not b.of_class("tracker"):
-                raise self.fail(kp, f"{what}: measuring stiffness needs a tracker on the bench")
-            if all(v == 0 for v in fields["force_n"] if not isinstance(v, Ref)) and \
-                    not any(isinstance(v, Ref) for v in fields["force_n"]):
-                raise self.fail((*kp, "force_n"), f"{what}: field force_n: a zero load measures nothing")
-        if stype == "sweep" and fields["variable"] in scope:
-            raise self.fail((*kp, "variable"), f"{what}: field variable: ${fields['variable']} already bound "
-                                               f"by an enclosing sweep")
+class StepCheck:
+    """What a step type's cross-checks (``StepType.check``) see: the bench, the step's table as written
+    (``raw``) and the enclosing sweep/repeat variables (``scope``); errors name the file, line and step."""
+
+    def __init__(self, validator: _Validator, kp: tuple, what: str, scope: dict, raw: dict) -> None:
+        self._v, self.kp, self.what, self.scope, self.raw = validator, kp, what, scope, raw
+        self.bench = validator.bench
+
+    def error(self, detail: str, *keys) -> FileError:
+        """``path:line: step N (type 'name'): detail`` at the line of ``keys`` in the step (else the step's)."""
+        return self._v.fail((*self.kp, *keys), f"{self.what}: {detail}")
+
+    def device(self, key, label: str, classes: tuple, *keys):
+        """The bench entry of a role (or name) of one of ``classes``, else an error labelled ``label``."""
+        return self._v.device(key, (*self.kp, *keys), label, classes)
+
+    def limits(self, rule: str, entry, label: str, *keys) -> tuple[float, float]:
+        """(lo, hi) of a device-limit rule (``motor_position``, ``pressure``, ...) for ``entry``."""
+        return self._v.limits(rule, entry, (*self.kp, *keys), label)
+
+    def number(self, value, label: str, f: F, *keys):
+        """``value`` checked as a number field ``f`` (a ``$variable`` for every value it takes)."""
+        return self._v.number(value, (*self.kp, *keys), label, f, self.scope)
 
 
 def load_sequence(path: str | Path, bench: Bench | None = None, bench_path: str | Path | None = None
@@ -343,10 +297,7 @@ def load_sequence(path: str | Path, bench: Bench | None = None, bench_path: str 
     head = data.get("sequence")
     if not isinstance(head, dict):
         raise FileError(doc.path, 1, "missing [sequence] table (name, bench)")
-    for key in head:
-        if key not in _SEQUENCE_KEYS:
-            raise FileError(doc.path, lines.line_of(("sequence", key)), f"sequence: unknown key {key!r} "
-                                                                     f"(known: {', '.join(sorted(_SEQUENCE_KEYS))})")
+    check_unknown(doc, ("sequence",), head, sorted(_SEQUENCE_KEYS), "sequence")
     name = head.get("name")
     if not isinstance(name, str) or not name:
         raise FileError(doc.path, lines.line_of(("sequence",)), "sequence: missing name")
