@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
+
+from host.cli.errors import CliError, reports_errors
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,142 +45,201 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "time; 0: as fast as it goes); data and metrics are those of the unpaced run")
 
 
-def _error(text: str) -> int:
-    print(f"vsbench run: error: {text}", file=sys.stderr)
-    return 2
-
-
-# noqa reason (C901): linear CLI flow (argument checks, run, summary printing); split in a later refactor
-def run(args: argparse.Namespace) -> int:  # noqa: C901
-    import os
-    import signal
-
-    from host.sequence import load_sequence
-    from protocol.clock import RealClock
-    from protocol.tomlfile import FileError
-    from protocol.transport import DEFAULT_UDP_PORT, BusConfig, TransportError, open_bus
-
+@reports_errors("run")
+def run(args: argparse.Namespace) -> int:
     if args.steps:
         from host.sequence.schema import reference
         sys.stdout.write(reference())
         return 0
-    if not args.sequence:
-        return _error("a sequence file is needed (or --steps for the step reference)")
-    if args.interface and not args.channel:
-        return _error("--interface needs --channel")
-    if args.channel and not args.interface:
-        return _error("--channel needs --interface")
-    if args.load_socket and not args.interface:
-        return _error("--load-socket needs --interface (embedded, the in-process simulator hangs the loads)")
-    if args.load_socket:
-        from protocol.load_channel import LoadChannelError, check_socket_path
-        try:
-            check_socket_path(args.load_socket)
-        except LoadChannelError as exc:
-            return _error(f"--load-socket: {exc}")
-    if args.wait_devices is not None and not 0.0 < args.wait_devices <= 600.0:
-        return _error(f"--wait-devices {args.wait_devices:g}: must be in (0, 600] s")
-    if args.view and not (0 <= args.view_port <= 65535 and 0.0 <= args.view_speed <= 1000.0):
-        return _error(f"--view-port {args.view_port} must be in [0, 65535] and --view-speed {args.view_speed:g} "
-                      "in [0, 1000]")
-    try:
-        sequence, bench = load_sequence(args.sequence, bench_path=args.bench)
-    except FileError as exc:
-        return _error(str(exc))
-    try:
-        bench.budget().check()
-    except Exception as exc:  # BusLoadError
-        return _error(f"{bench.source.path}: {exc}")
-    from host.rundir import RunDirExistsError, check_not_recorded, new_run_dir
-
-    out = args.out or new_run_dir("runs", sequence.name)
-    try:
-        check_not_recorded(out, force=args.force)
-    except RunDirExistsError as exc:
-        return _error(str(exc))
-    embedded = args.interface is None
-    try:
-        if embedded:
-            channel = f"vsbench-embedded-{os.getpid()}-{id(sequence)}"
-            cfg = BusConfig("virtual", channel)
-        else:
-            cfg = BusConfig(args.interface, args.channel, bitrate=args.bitrate or bench.bitrate,
-                            port=args.port or DEFAULT_UDP_PORT)
-    except TransportError as exc:
-        return _error(str(exc))
-
-    from host.node import HostNode
-    from host.run import ConsoleOperator, Runner, SimOperator
-    from host.rundir import RunDir
-
-    sim = None
-    if embedded:
-        try:
-            import firmware_sim.simulator  # noqa: F401 - the composition root may start the simulator
-        except ImportError as exc:
-            return _error(f"the embedded simulator is not available ({exc}); use --interface")
-        try:
-            sim, sim_bus, host_bus, clock = open_embedded(bench, cfg.channel, seed=args.seed, realtime=args.realtime)
-        except FileError as exc:
-            return _error(str(exc))
-        tick = sim.step_until
-        operator = SimOperator(sim)
-        mode = "embedded-realtime" if args.realtime else "embedded"
-    else:
-        clock = RealClock()
-        try:
-            host_bus = open_bus(cfg)
-        except Exception as exc:
-            return _error(f"cannot open {cfg.interface} {cfg.channel}: {exc}")
-        tick = None
-        if args.load_socket:
-            from host.run.remote_operator import SimulatorProcessOperator
-            operator = SimulatorProcessOperator(args.load_socket, clock)
-        else:
-            operator = ConsoleOperator()
-        mode = f"bus:{cfg.interface}:{cfg.channel}"
-
-    rundir = RunDir(out, overwrite=args.force)
-    node = HostNode(bench, host_bus, clock, rundir.frames, tick=tick)
-    progress = _Progress(enabled=not args.quiet and sys.stdout.isatty())
-    runner = Runner(bench, sequence, node, rundir, operator, progress=progress.update, mode=mode,
-                    device_wait_s=args.wait_devices)
-    if sim is not None and hasattr(sim.plant, "failure_report"):
-        runner.plant_report = sim.plant.failure_report      # summary.json model_failures, events
-    view = None
-    if args.view:
-        from host.view.attach import ViewStartError, start_run_view
-        try:
-            view = start_run_view(runner, sim=sim, host=args.view_host, port=args.view_port, speed=args.view_speed)
-        except ViewStartError as exc:
-            node.close()
-            return _error(str(exc))
-        print(view.banner, flush=True)
-
-    def on_signal(signum, _frame):
-        runner.request_stop("SIGINT" if signum == signal.SIGINT else "SIGTERM")
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        result = runner.run()
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        progress.close()
-        if view is not None:
-            view.close()
-        node.close()
-        if sim is not None:
-            try:
-                sim_bus.shutdown()
-            except Exception:
-                pass
+    _check_arguments(args)
+    sequence, bench = _load(args)
+    out = _run_dir(args, sequence)
+    side = _open_bench_side(args, bench, _bus_config(args, bench, sequence))
+    result, rundir = _run_sequence(args, sequence, bench, out, side)
     if not args.no_plots:
         try:
             from host.rundir.plots import make_plots
             make_plots(rundir.path)
         except Exception as exc:  # plots are a convenience; the data are already on disk
             print(f"vsbench run: warning: plots failed: {exc}", file=sys.stderr)
+    _print_outcome(result, sequence, bench, side.mode, rundir)
+    return result.exit_code
+
+
+def _check_arguments(args: argparse.Namespace) -> None:
+    if not args.sequence:
+        raise CliError("a sequence file is needed (or --steps for the step reference)")
+    if args.interface and not args.channel:
+        raise CliError("--interface needs --channel")
+    if args.channel and not args.interface:
+        raise CliError("--channel needs --interface")
+    if args.load_socket and not args.interface:
+        raise CliError("--load-socket needs --interface (embedded, the in-process simulator hangs the loads)")
+    if args.load_socket:
+        from protocol.load_channel import LoadChannelError, check_socket_path
+        try:
+            check_socket_path(args.load_socket)
+        except LoadChannelError as exc:
+            raise CliError(f"--load-socket: {exc}") from None
+    if args.wait_devices is not None and not 0.0 < args.wait_devices <= 600.0:
+        raise CliError(f"--wait-devices {args.wait_devices:g}: must be in (0, 600] s")
+    if args.view and not (0 <= args.view_port <= 65535 and 0.0 <= args.view_speed <= 1000.0):
+        raise CliError(f"--view-port {args.view_port} must be in [0, 65535] and --view-speed {args.view_speed:g} "
+                       "in [0, 1000]")
+
+
+def _load(args: argparse.Namespace):
+    """(sequence, bench), validated (file:line) and the bench within its bus-load budget."""
+    from host.sequence import load_sequence
+    from protocol.tomlfile import FileError
+
+    try:
+        sequence, bench = load_sequence(args.sequence, bench_path=args.bench)
+    except FileError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        bench.budget().check()
+    except Exception as exc:  # BusLoadError
+        raise CliError(f"{bench.source.path}: {exc}") from None
+    return sequence, bench
+
+
+def _run_dir(args: argparse.Namespace, sequence) -> str:
+    """--out, or a new runs/<sequence>-<timestamp>; refused when it holds a recorded run (unless --force)."""
+    from host.rundir import RunDirExistsError, check_not_recorded, new_run_dir
+
+    out = args.out or new_run_dir("runs", sequence.name)
+    try:
+        check_not_recorded(out, force=args.force)
+    except RunDirExistsError as exc:
+        raise CliError(str(exc)) from None
+    return out
+
+
+def _bus_config(args: argparse.Namespace, bench, sequence):
+    """The embedded simulator's private virtual channel, or the bus of --interface/--channel."""
+    import os
+
+    from protocol.transport import DEFAULT_UDP_PORT, BusConfig, TransportError
+
+    try:
+        if args.interface is None:
+            return BusConfig("virtual", f"vsbench-embedded-{os.getpid()}-{id(sequence)}")
+        return BusConfig(args.interface, args.channel, bitrate=args.bitrate or bench.bitrate,
+                         port=args.port or DEFAULT_UDP_PORT)
+    except TransportError as exc:
+        raise CliError(str(exc)) from None
+
+
+@dataclass
+class _BenchSide:
+    """What the runner talks to: the host's bus end, its clock and tick hook, the operator, the mode's name,
+    and in embedded mode the simulator with its own bus end."""
+
+    host_bus: object
+    clock: object
+    tick: object
+    operator: object
+    mode: str
+    sim: object = None
+    sim_bus: object = None
+
+    def close(self) -> None:
+        if self.sim_bus is not None:
+            try:
+                self.sim_bus.shutdown()
+            except Exception:
+                pass
+
+
+def _open_bench_side(args: argparse.Namespace, bench, cfg) -> _BenchSide:
+    from protocol.tomlfile import FileError
+
+    if args.interface is not None:
+        return _open_bus_side(args, cfg)
+    try:
+        import firmware_sim.simulator  # noqa: F401 - the composition root may start the simulator
+    except ImportError as exc:
+        raise CliError(f"the embedded simulator is not available ({exc}); use --interface") from None
+    from host.run import SimOperator
+
+    try:
+        sim, sim_bus, host_bus, clock = open_embedded(bench, cfg.channel, seed=args.seed, realtime=args.realtime)
+    except FileError as exc:
+        raise CliError(str(exc)) from None
+    return _BenchSide(host_bus, clock, sim.step_until, SimOperator(sim),
+                      "embedded-realtime" if args.realtime else "embedded", sim, sim_bus)
+
+
+def _open_bus_side(args: argparse.Namespace, cfg) -> _BenchSide:
+    from host.run import ConsoleOperator
+    from protocol.clock import RealClock
+    from protocol.transport import open_bus
+
+    clock = RealClock()
+    try:
+        host_bus = open_bus(cfg)
+    except Exception as exc:
+        raise CliError(f"cannot open {cfg.interface} {cfg.channel}: {exc}") from None
+    if args.load_socket:
+        from host.run.remote_operator import SimulatorProcessOperator
+        operator = SimulatorProcessOperator(args.load_socket, clock)
+    else:
+        operator = ConsoleOperator()
+    return _BenchSide(host_bus, clock, None, operator, f"bus:{cfg.interface}:{cfg.channel}")
+
+
+def _run_sequence(args: argparse.Namespace, sequence, bench, out, side: _BenchSide):
+    """Run the sequence on a HostNode over ``side`` (with the live view if asked); (result, RunDir)."""
+    from host.node import HostNode
+    from host.run import Runner
+    from host.rundir import RunDir
+
+    rundir = RunDir(out, overwrite=args.force)
+    node = HostNode(bench, side.host_bus, side.clock, rundir.frames, tick=side.tick)
+    progress = _Progress(enabled=not args.quiet and sys.stdout.isatty())
+    runner = Runner(bench, sequence, node, rundir, side.operator, progress=progress.update, mode=side.mode,
+                    device_wait_s=args.wait_devices)
+    if side.sim is not None and hasattr(side.sim.plant, "failure_report"):
+        runner.plant_report = side.sim.plant.failure_report      # summary.json model_failures, events
+    view = None
+    if args.view:
+        from host.view.attach import ViewStartError, start_run_view
+        try:
+            view = start_run_view(runner, sim=side.sim, host=args.view_host, port=args.view_port,
+                                  speed=args.view_speed)
+        except ViewStartError as exc:
+            node.close()
+            side.close()
+            raise CliError(str(exc)) from None
+        print(view.banner, flush=True)
+    try:
+        result = _run_with_signals(runner)
+    finally:
+        progress.close()
+        if view is not None:
+            view.close()
+        node.close()
+        side.close()
+    return result, rundir
+
+
+def _run_with_signals(runner):
+    """``runner.run()`` with SIGINT/SIGTERM turned into its safe stop (handlers restored after)."""
+    import signal
+
+    def on_signal(signum, _frame):
+        runner.request_stop("SIGINT" if signum == signal.SIGINT else "SIGTERM")
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return runner.run()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _print_outcome(result, sequence, bench, mode: str, rundir) -> None:
     s = result.summary
     line = (f"{'completed' if result.ok else 'ABORTED'}: {sequence.name} on {bench.name} ({mode}) in "
             f"{s.get('duration_s', 0):.2f} s, {s.get('frames', 0)} frames -> {rundir.path}")
@@ -193,7 +255,6 @@ def run(args: argparse.Namespace) -> int:  # noqa: C901
         where = s.get("aborted_step", {})
         print(f"vsbench run: aborted at step {where.get('label')} ({where.get('type')} {where.get('name')!r}): "
               f"{result.reason}", file=sys.stderr)
-    return result.exit_code
 
 
 def open_embedded(bench, channel: str, *, seed: int = 0, realtime: bool = False):
