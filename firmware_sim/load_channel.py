@@ -64,10 +64,11 @@ def _claim(path: Path) -> None:
 
 class LoadChannelServer:
     """Serves load requests on a Unix stream socket at ``path`` until :meth:`close`.  ``now()`` gives the
-    simulator time reported in each ack; ``applied`` lists ``(t_s, force_n)`` of every load set."""
+    simulator time reported in each ack; ``applied`` lists ``(t_s, force_n)`` of every load set; ``log`` (a
+    text stream, e.g. stderr) gets one line per load set or refused."""
 
-    def __init__(self, plant, path, now=lambda: 0.0) -> None:
-        self.plant, self.now = plant, now
+    def __init__(self, plant, path, now=lambda: 0.0, log=None) -> None:
+        self.plant, self.now, self.log = plant, now, log
         self.path = check_socket_path(path)
         _claim(self.path)
         self.applied: list[tuple[float, list[float]]] = []
@@ -135,16 +136,24 @@ class LoadChannelServer:
         try:
             rid, force = decode_request(line)
         except LoadChannelError as exc:
-            self.errors += 1
-            return encode_error(request_id_of(line), str(exc))
+            return self._refuse(request_id_of(line), str(exc))
         try:
             self.plant.set_external_load(np.asarray(force, dtype=float))
         except ValueError as exc:
-            self.errors += 1
-            return encode_error(rid, str(exc))
+            return self._refuse(rid, str(exc))
         t = float(self.now())
         self.applied.append((t, force))
+        self._print(f"tip load {force} N set at t = {t:.3f} s (request {rid})")
         return encode_ack(rid, force, t)
+
+    def _refuse(self, rid: int | None, why: str) -> bytes:
+        self.errors += 1
+        self._print(f"request {rid} refused: {why}")
+        return encode_error(rid, why)
+
+    def _print(self, text: str) -> None:
+        if self.log is not None:
+            print(f"load channel: {text}", file=self.log, flush=True)
 
     # -- stopping --------------------------------------------------------------------------------
     def close(self) -> None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -82,7 +83,16 @@ def hil(sequence: Path, bench: Path, interface: str, tmp: Path, timeout_s: float
     return run
 
 
-def test_hil_stiffness_under_a_tip_load_agrees_with_the_embedded_run(tmp_path):
+@pytest.fixture
+def compiled_kernels(monkeypatch):
+    """The simulator process solves with the compiled kernels from its first heartbeat.  Without this,
+    ``vsbench sim`` on a stale ``models.jit`` stamp starts interpreted and switches to compiled code in the
+    middle of the run, and importing numba there stalls it for tenths of a second.  The embedded reference
+    run before it fills numba's cache, so loading it stays well inside the ready timeout."""
+    monkeypatch.setenv("VSBENCH_JIT", "numba")
+
+
+def test_hil_stiffness_under_a_tip_load_agrees_with_the_embedded_run(tmp_path, compiled_kernels):
     need_simulator()
     need_runner()
     bench = need_bench("pam-manipulator-canopen")
@@ -90,9 +100,11 @@ def test_hil_stiffness_under_a_tip_load_agrees_with_the_embedded_run(tmp_path):
     seq.write_text(PAM_BEND.format(bench=bench))
     reference = stiffnesses(embedded(seq, bench, tmp_path / "embedded"))
     run = hil(seq, bench, "udp_multicast", tmp_path / "hil", timeout_s=60)
-    loads = [e["force_n"] for e in run.events_of("load")]
+    asked = [e["force_n"] for e in run.events_of("load")]
+    set_by_sim = re.findall(r"load channel: tip load (\[[^]]*\]) N set", run.sim_stderr)
     with run.unless_frames_were_dropped():
-        assert loads == [[0.0, 0.0, 9.81], [0.0, 0.0, 0.0]], run.describe()
+        assert asked == [[0.0, 0.0, 9.81], [0.0, 0.0, 0.0]], run.describe()
+        assert [json.loads(f) for f in set_by_sim] == asked, run.sim_stderr
         measured = stiffnesses(run.summary)
         assert len(measured) == len(reference) == 1
         assert measured == pytest.approx(reference, rel=REL), \
@@ -108,8 +120,8 @@ def test_hil_stiffness_under_a_tip_load_agrees_with_the_embedded_run(tmp_path):
         ("pam-cocontraction", "pam-manipulator", "pam-manipulator-canopen"),
     ],
 )
-def test_full_example_in_hil_on_both_benches_matches_the_native_embedded_run(tmp_path, interface, example, native,
-                                                                             canopen):
+def test_full_example_in_hil_on_both_benches_matches_the_native_embedded_run(tmp_path, compiled_kernels, interface,
+                                                                             example, native, canopen):
     need_simulator()
     need_runner()
     if interface == "socketcan":

@@ -179,7 +179,7 @@ def _serve_load_channel(args: argparse.Namespace, sim, closers: list) -> list[st
     from firmware_sim.load_channel import LoadChannelError, LoadChannelServer
 
     try:
-        server = LoadChannelServer(sim.plant, args.load_socket, now=lambda: sim.t)
+        server = LoadChannelServer(sim.plant, args.load_socket, now=lambda: sim.t, log=sys.stderr)
     except LoadChannelError as exc:
         raise CliError(str(exc)) from None
     closers.append(server.close)

@@ -3,6 +3,7 @@
 socket.  The plant is a recorder, so what the simulator would apply is seen independently of the ack."""
 from __future__ import annotations
 
+import io
 import json
 import socket
 import threading
@@ -92,8 +93,8 @@ def test_socket_path_too_long_for_af_unix_is_refused(tmp_path):
 
 
 def test_operator_load_reaches_the_plant_and_done_turns_true_on_the_ack(sock_dir):
-    plant, clock = RecordingPlant(), SimClock(10.0)
-    with LoadChannelServer(plant, sock_dir / "load.sock", now=lambda: 42.5) as server:
+    plant, clock, log = RecordingPlant(), SimClock(10.0), io.StringIO()
+    with LoadChannelServer(plant, sock_dir / "load.sock", now=lambda: 42.5, log=log) as server:
         op = SimulatorProcessOperator(server.path, clock)
         done = op.apply_load([0.0, 0.0, 9.81])
         assert wait_done(done)
@@ -102,6 +103,8 @@ def test_operator_load_reaches_the_plant_and_done_turns_true_on_the_ack(sock_dir
         assert wait_done(op.apply_load([0, 0, 0]))
         assert plant.loads[-1] == [0.0, 0.0, 0.0] and op.load_n == [0.0, 0.0, 0.0]
         assert [f for _, f in server.applied] == plant.loads
+    assert log.getvalue().splitlines() == ["load channel: tip load [0.0, 0.0, 9.81] N set at t = 42.500 s (request 1)",
+                                           "load channel: tip load [0.0, 0.0, 0.0] N set at t = 42.500 s (request 2)"]
     assert not (sock_dir / "load.sock").exists()         # the server removes its socket
 
 
