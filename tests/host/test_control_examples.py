@@ -4,6 +4,7 @@ constant-current baseline, feedforward plus feedback against feedback alone)."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from examplerun import run_example
@@ -92,6 +93,9 @@ def test_paper_002_comparison_zn_fitted_to_70_s_and_the_two_stage_rise_predicted
     ft = sys.modules.setdefault("fidelity_tables", importlib.util.module_from_spec(spec))
     if not hasattr(ft, "parse_block"):
         spec.loader.exec_module(ft)
+    control = (ROOT / "docs/validation/control.md").read_text()           # and control.md's table
+    for metric, value in (("zn_rise_time_s", zn), ("two_stage_rise_time_s", two)):
+        assert re.search(rf"\| `{metric}` \| \d+ s \| {value:.2f} s \|", control), f"control.md: {metric}"
     page = {r["quantity"]: r for r in ft.parse_block((ROOT / "docs/validation/isbister-endoscope.md").read_text(),
                                                      "isbister-endoscope")}
     for row in ft.isbister_run_rows(m):
