@@ -32,6 +32,7 @@ from protocol.spec import DeviceSpec
 
 BOOT_TIME_S = 0.05          # assumed: firmware start-up time before PREOP (typical small MCU with CAN init)
 MALFORMED_EMCY_INTERVAL_S = 0.1   # at most one MALFORMED_FRAME EMCY per interval (rx_errors counts all)
+PAYLOAD_CACHE_SIZE = 4096        # payloads kept per device and kind, by their values
 
 
 class Firmware:
@@ -308,7 +309,30 @@ class Firmware:
 
     # -- sending -------------------------------------------------------------------------------
     def _queue(self, t: float, kind: str, **signals) -> None:
-        """Encode (values clipped to the message's range: a real sensor saturates at its wire range)."""
+        """Encode (values clipped to the message's range: a real sensor saturates at its wire range).  The
+        payloads of a kind without float32 signals are kept by their values (a held drive, a heartbeat: the
+        same values give the same bytes again, clipping included)."""
+        fast = self._fast.get(kind)
+        if fast is None:
+            msg = self._first_encode(kind, signals)
+        else:
+            _, frame_id, payloads = fast
+            if payloads is None:
+                data = self._payload(kind, signals, fast)
+            else:
+                key = tuple(signals.items())        # before clipping (which edits ``signals``)
+                data = payloads.get(key)
+                if data is None:
+                    data = self._payload(kind, signals, fast)
+                    if len(payloads) >= PAYLOAD_CACHE_SIZE:
+                        payloads.clear()
+                    payloads[key] = data
+            msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
+        msg.timestamp = t
+        self.outbox.append(msg)
+
+    def _clip(self, kind: str, signals: dict) -> bool:
+        """Clip float values to the message's range in place; False if one is not finite (EMCY.value may)."""
         limits = self._limits.get(kind)
         finite = True
         if limits is not None:
@@ -325,24 +349,26 @@ class Firmware:
         else:
             finite = not any(isinstance(v, float) and not math.isfinite(v) for k, v in signals.items()
                              if not (kind == "EMCY" and k == "value"))
-        fast = self._fast.get(kind)
-        if fast is None:
-            msg = self.codec.encode(self.device_class, kind, self.node, **signals)
-            # after the first full encode (every check of the codec), frames of this kind go through the
-            # same DBC message directly; values are already clipped to the message's range above
-            message = self.codec.dbc_message(self.device_class, kind, self.node)
-            self._fast[kind] = (self.codec.packer(self.device_class, kind, self.node) or message, msg.arbitration_id)
-        else:
-            packer, frame_id = fast
-            if not finite:
-                msg = self.codec.encode(self.device_class, kind, self.node, **signals)   # raises ProtocolError
-            if isinstance(packer, MessagePacker):
-                data = packer.encode(signals)
-            else:
-                data = packer.encode(signals, scaling=True, strict=False)
-            msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
-        msg.timestamp = t
-        self.outbox.append(msg)
+        return finite
+
+    def _first_encode(self, kind: str, signals: dict) -> can.Message:
+        """The first frame of a kind through every check of the codec; later frames of the kind go through
+        the same DBC message directly (values are clipped to the message's range first)."""
+        self._clip(kind, signals)
+        msg = self.codec.encode(self.device_class, kind, self.node, **signals)
+        packer = self.codec.packer(self.device_class, kind, self.node)
+        has_float = packer is None or any(f[4] for f in packer.root + sum(packer.branches.values(), ()))
+        self._fast[kind] = (packer or self.codec.dbc_message(self.device_class, kind, self.node),
+                            msg.arbitration_id, None if has_float else {})
+        return msg
+
+    def _payload(self, kind: str, signals: dict, fast: tuple) -> bytes:
+        if not self._clip(kind, signals):
+            self.codec.encode(self.device_class, kind, self.node, **signals)   # raises ProtocolError
+        packer = fast[0]
+        if isinstance(packer, MessagePacker):
+            return packer.encode(signals)
+        return packer.encode(signals, scaling=True, strict=False)
 
     def saturate(self, value: float, full_scale: float) -> tuple[float, bool]:
         """Apply injected actuator saturation: clip |value| to ``saturation_limit * full_scale``."""

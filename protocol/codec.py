@@ -50,10 +50,16 @@ class _MessageInfo:
     packer: MessagePacker | None = None   # cantools' bit packing without its overhead (None: cantools)
 
 
+DECODED_CACHE_SIZE = 65536   # payloads whose decoded values are kept (a bench repeats most of its payloads)
+
+
 class Codec:
     def __init__(self, dbc_path: str | Path = DBC_PATH, spec: DeviceSpec | None = None) -> None:
         self.spec = spec or load_spec()
         self.db = load_dbc(dbc_path, strict=True)
+        # (identifier, payload) -> (message info, signals) of a payload that passed every check: a held
+        # drive's STATUS or a heartbeat repeats the same bytes, which decode to the same values every time
+        self._decoded: dict[tuple[int, bytes], tuple[_MessageInfo, dict]] = {}
         self._by_id: dict[int, _MessageInfo] = {}
         self._by_key: dict[tuple[str, str, int], _MessageInfo] = {}
         host_names = {v: k for k, v in self.spec.host_ids.items()}
@@ -174,6 +180,13 @@ class Codec:
         if is_extended:
             raise ProtocolError("UNKNOWN_ID", "extended (29-bit) identifiers are not used on the bench",
                                 frame_id=frame_id & 0x1FFFFFFF)
+        if type(data) is not bytes:
+            data = bytes(data)
+        if not is_remote and (dlc is None or dlc == len(data)):
+            hit = self._decoded.get((frame_id, data))
+            if hit is not None:
+                info = hit[0]
+                return Frame(info.device_class, info.kind, info.node, info.message.name, dict(hit[1]), timestamp)
         info = self._by_id.get(frame_id)
         if info is None:
             raise ProtocolError("UNKNOWN_ID", "identifier not in bench.dbc", frame_id=frame_id)
@@ -205,6 +218,9 @@ class Codec:
                 l0, h0 = info.limits[sig]
                 raise ProtocolError(reason, f"received {value:g} outside [{l0:g}, {h0:g}]", message=name,
                                     signal=sig, frame_id=frame_id)
+        if len(self._decoded) >= DECODED_CACHE_SIZE:
+            self._decoded.clear()
+        self._decoded[(frame_id, data)] = (info, dict(signals))
         return Frame(info.device_class, info.kind, info.node, name, signals, timestamp)
 
 
