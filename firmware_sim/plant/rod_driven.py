@@ -67,6 +67,7 @@ class RodDrivenPlant(Plant):
         self.EI = [E * (self.backbone_i_m4 + 6 * self.rod_i_m4), E * (self.backbone_i_m4 + 3 * self.rod_i_m4)]
         self._model = None
         self._lock_ref = None
+        self._last_model_solve = None     # (arguments, solution) of the last converged model solve
         if self.solver == "model":
             try:
                 self._robot()
@@ -150,6 +151,13 @@ class RodDrivenPlant(Plant):
         else:
             self._lock_ref = None
             args = RodDrivenInputs(**base, lock_friction_n=(0.0, 0.0))
+        # the model's own arguments as they were at the last converged solve (an SMA temperature that moved
+        # outside the austenite ramp, a current that changed nothing): the same equilibrium, no solve
+        key = (tuple(inputs[:6]), base["tip_force_n"], tuple(friction),
+               None if self._lock_ref is None else self._lock_ref.tobytes())
+        last = self._last_model_solve
+        if last is not None and last[0] == key and guess is last[1]:
+            return self._with_lock_state(guess, inputs, lock)
         warm = getattr(guess, "state", None) if guess is not None and guess.converged else None
         try:
             sol = solve(robot, args, guess=warm)
@@ -171,10 +179,23 @@ class RodDrivenPlant(Plant):
         internal.update(rod_force_n=tau.reshape(6), lock_level=lock, module_end_m=np.asarray(sol.shape)[n].copy(),
                         lock_friction_n=friction, sma_temperature_c=np.array(inputs[6:8]),
                         constraint_mismatch_m=float(np.max(np.abs(mismatch))))
-        return Solution(shape=sol.shape, tip_position=sol.tip_position, tip_rotation=sol.tip_rotation,
-                        residual=sol.residual, tolerance=sol.tolerance, iterations=sol.iterations,
-                        converged=sol.converged, message=f"models.rod_driven: {sol.message}", internal=internal,
-                        state=sol.state)
+        out = Solution(shape=sol.shape, tip_position=sol.tip_position, tip_rotation=sol.tip_rotation,
+                       residual=sol.residual, tolerance=sol.tolerance, iterations=sol.iterations,
+                       converged=sol.converged, message=f"models.rod_driven: {sol.message}", internal=internal,
+                       state=sol.state)
+        self._last_model_solve = (key, out) if sol.converged else None
+        return out
+
+    def _with_lock_state(self, sol: Solution, inputs, lock) -> Solution:
+        """``sol`` again (what a warm solve from it returns after no Newton step), with the SMA readings of
+        ``inputs`` in its internal state."""
+        internal = dict(sol.internal)
+        internal.update(lock_level=lock, sma_temperature_c=np.array(inputs[6:8]))
+        out = Solution(shape=sol.shape, tip_position=sol.tip_position, tip_rotation=sol.tip_rotation,
+                       residual=sol.residual, tolerance=sol.tolerance, iterations=0, converged=True,
+                       message=sol.message, internal=internal, state=sol.state)
+        self._last_model_solve = (self._last_model_solve[0], out)
+        return out
 
     def _robot(self):
         if self._model is None:
