@@ -69,10 +69,14 @@ def classify_host_frame(db, msg, canopen_nodes: set[int]) -> tuple | None:
     s = db.decode_message(cob, msg.data, decode_choices=False)
     if message.name == "HOST_NMT":
         return ("host_nmt", (int(s["command"]), int(s["target_class"]), int(s["target_node"])))
+    if message.name.startswith("HOST_"):
+        return (message.name, None)
     node = int("".join(ch for ch in message.name.split("_")[0] if ch.isdigit()))
-    if message.name.startswith("SMA") and s["current_setpoint"] == 0 and s["enable"] == 0:
+    command = message.name.endswith("_COMMAND")
+    if command and message.name.startswith("SMA") and s["current_setpoint"] == 0 and s["enable"] == 0:
         return ("sma_off", node)
-    if message.name.startswith("MOTOR") and s["mode"] == MOTOR_VELOCITY_MODE and s["velocity_setpoint"] == 0:
+    velocity_0 = command and s.get("mode") == MOTOR_VELOCITY_MODE and s.get("velocity_setpoint") == 0
+    if velocity_0 and message.name.startswith("MOTOR"):
         return ("motor_velocity_0", node)
     return (message.name, tuple(sorted(s.items())))
 
@@ -98,18 +102,28 @@ def drain(bus) -> list:
     return out
 
 
-@pytest.mark.parametrize("bench_name", ["yang-sma.toml", "yang-sma-canopen.toml"])
-def test_stop_sends_each_actuators_safe_frame_then_nmt_stop(bench_name):
+BENCHES = ["yang-sma.toml", "yang-sma-canopen.toml"]
+SAFE_KINDS = ("sma_off", "motor_velocity_0", "quick_stop")
+
+
+def standin_bench(path: Path):
+    from protocol.bench_file import load_bench
+
+    bench = load_bench(path)
+    return dataclasses.replace(bench, plant={**bench.plant, "solver": "standin"})
+
+
+@pytest.fixture(scope="module", params=BENCHES)
+def stopped(request):
+    """The stop of a bench whose run host armed it, heated the SMA springs, moved the motors and hung."""
     from firmware_sim.simulator import Simulator
     from host.cli.cmd_stop import operator_stop
     from host.node import HostNode
-    from protocol.bench_file import load_bench
     from protocol.clock import SimClock
     from protocol.transport import BusConfig, open_bus
 
-    path = ROOT / "benches" / bench_name
-    bench = load_bench(path)
-    bench = dataclasses.replace(bench, plant={**bench.plant, "solver": "standin"})
+    path = ROOT / "benches" / request.param
+    bench = standin_bench(path)
     channel = f"stop-frames-{uuid.uuid4().hex[:10]}"
     cfg = BusConfig("virtual", channel)
     sim_bus, run_bus, stop_bus = open_bus(cfg), open_bus(cfg), open_bus(cfg)
@@ -136,15 +150,20 @@ def test_stop_sends_each_actuators_safe_frame_then_nmt_stop(bench_name):
     finally:
         for bus in (sim_bus, run_bus, stop_bus, ear):
             bus.shutdown()
-
     db = cantools.database.load_file(str(DBC))
     nodes = canopen_node_ids(path)
     sent = [f for f in (classify_host_frame(db, m, nodes) for m in heard) if f is not None]
     first_nmt = next(i for i, f in enumerate(sent) if f[0] in ("host_nmt", "canopen_nmt"))
-    safe, after = sent[:first_nmt], sent[first_nmt:]
+    return {"name": request.param, "path": path, "bench": bench, "result": result, "heard": heard, "db": db,
+            "nodes": nodes, "safe": sent[:first_nmt], "after": sent[first_nmt:]}
+
+
+def test_stop_sends_each_actuators_safe_frame_then_nmt_stop(stopped):
+    path, bench, result, heard, db, nodes = (stopped[k] for k in ("path", "bench", "result", "heard", "db", "nodes"))
+    safe, after = stopped["safe"], stopped["after"]
     assert sorted(safe) == sorted(expected_safe_frames(path))        # each actuator's safe frame, exactly once
     nmt_stop = {("host_nmt", (2, 0, 255))}                            # STOP, every class, every node
-    if "canopen" in bench_name:
+    if nodes:
         nmt_stop.add(("canopen_nmt", (CIA301_STOP, 0)))
     assert set(after) == nmt_stop and len(after) >= len(nmt_stop)    # then NMT STOP only: no SYNC, SDO, heartbeat
     assert result.missing == {} and result.safe_errors == {}
@@ -154,3 +173,48 @@ def test_stop_sends_each_actuators_safe_frame_then_nmt_stop(bench_name):
     node_ids = {(d.device_class, d.node) if d.canopen is None else d.canopen.node_id for d in bench.devices
                 if d.on_bus}
     assert len(latest) == len(node_ids) and all(latest.values()), latest   # each device's last heartbeat: STOPPED
+
+
+SEQUENCE = """[sequence]
+name = "heat-then-stop"
+bench = "unused.toml"
+[[steps]]
+type = "stiffen"
+name = "heat"
+method = "sma"
+current_a = 1.0
+settle_s = 30.0
+"""
+
+
+def test_the_stop_sends_the_safe_frames_a_runs_safe_stop_sends(stopped, tmp_path):
+    """A run on the same bench (the runner, embedded) stopped by request mid-step: the safe commands in its
+    frames.blf, sent at the instant of its HOST_NMT STOP before it, are the stop's, frame for frame."""
+    from host.cli.cmd_run import open_embedded
+    from host.node import HostNode
+    from host.run import Runner, SimOperator
+    from host.rundir import RunDir
+    from host.sequence import load_sequence
+
+    seq = tmp_path / "seq.toml"
+    seq.write_text(SEQUENCE)
+    sequence, _ = load_sequence(seq, bench_path=stopped["path"])
+    bench = stopped["bench"]
+    sim, sim_bus, host_bus, clock = open_embedded(bench, f"stop-run-{uuid.uuid4().hex[:8]}")
+    rundir = RunDir(tmp_path / "run")
+    node = HostNode(bench, host_bus, clock, rundir.frames, tick=sim.step_until)
+    runner = Runner(bench, sequence, node, rundir, SimOperator(sim))
+    runner.view = lambda r: r.request_stop("test") if r.armed and r.rel() > 1.0 else None
+    try:
+        result = runner.run()
+    finally:
+        node.close()
+        sim_bus.shutdown()
+    assert runner.armed and not result.ok and "test" in result.reason, result.reason
+    frames = list(can.BLFReader(str(tmp_path / "run" / "frames.blf")))
+    db, nodes = stopped["db"], stopped["nodes"]
+    kinds = [classify_host_frame(db, m, nodes) for m in frames]
+    at = next(i for i, k in enumerate(kinds) if k == ("host_nmt", (2, 0, 255)))
+    t_stop = frames[at].timestamp
+    run_safe = [k for m, k in zip(frames[:at], kinds[:at]) if m.timestamp == t_stop and k and k[0] in SAFE_KINDS]
+    assert run_safe and sorted(run_safe) == sorted(stopped["safe"])
