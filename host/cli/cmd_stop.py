@@ -153,8 +153,9 @@ def _spin(clock, until: float, tick, work, done=None) -> None:
 
 
 def _stop_node(bench, bus, clock, log, tick):
-    """A ``HostNode`` that only stops: its host heartbeat off, its CANopen nodes taken as configured (the host
-    that armed them did it: never configured by SDO or sent to pre-operational from here)."""
+    """A ``HostNode`` that only stops: its host heartbeat off, its CANopen nodes taken as configured, with no
+    configuration writes (the host that armed them did it: nothing is written by SDO or sent to pre-operational
+    from here, even after a node's boot-up)."""
     from host.node import HostNode
 
     node = HostNode(bench, bus, clock, log, tick=tick)
@@ -162,6 +163,7 @@ def _stop_node(bench, bus, clock, log, tick):
     if node.canopen is not None:
         for link in node.canopen.links.values():
             link.configured = True
+            link.writes = []
     return node
 
 

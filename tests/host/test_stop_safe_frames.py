@@ -218,3 +218,29 @@ def test_the_stop_sends_the_safe_frames_a_runs_safe_stop_sends(stopped, tmp_path
     t_stop = frames[at].timestamp
     run_safe = [k for m, k in zip(frames[:at], kinds[:at]) if m.timestamp == t_stop and k and k[0] in SAFE_KINDS]
     assert run_safe and sorted(run_safe) == sorted(stopped["safe"])
+
+
+def test_the_stop_node_never_configures_a_canopen_node_even_after_its_boot_up():
+    """Heartbeats of drive 1 -- operational, then a boot-up (a reboot mid-stop), then pre-operational -- make
+    a run's host configure it by SDO; the stop's node sends nothing at all."""
+    from host.cli.cmd_stop import _stop_node
+    from protocol.clock import SimClock
+    from protocol.transport import BusConfig, open_bus
+
+    bench = standin_bench(ROOT / "benches" / "yang-sma-canopen.toml")
+    cfg = BusConfig("virtual", f"stop-boot-{uuid.uuid4().hex[:10]}")
+    device, stop_bus = open_bus(cfg), open_bus(cfg)
+    ear = can.Bus(interface="virtual", channel=cfg.channel)
+    clock = SimClock()
+    try:
+        node = _stop_node(bench, stop_bus, clock, None, None)
+        for state in (0x05, 0x00, 0x7F):
+            device.send(can.Message(arbitration_id=0x701, data=bytes([state]), is_extended_id=False))
+            clock.advance(0.1)
+            node.poll()
+        heard = drain(ear)
+    finally:
+        for bus in (device, stop_bus, ear):
+            bus.shutdown()
+    assert [m.arbitration_id for m in heard] == [0x701, 0x701, 0x701]      # the device's frames only
+    assert node.proxies["rod11"].state == "BOOT"
