@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.bench_variant import dumps, write_variant
-from hil.harness import READY_TIMEOUT_S, HostProcess, Link, SimProcess, load_socket_path
+from hil.harness import READY_TIMEOUT_S, HarnessError, HostProcess, Link, SimProcess, load_socket_path
+from hil.plant_report import mark_run
 from hil.udp_drops import process_socket_drops
 
 SEQUENCES = Path(__file__).with_name("sequences")
@@ -146,6 +147,10 @@ def run_scenario(sequence: Path, bench: Path, link: Link, tmp: Path, *, faults: 
         sim.stop()
     summary_path = out / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    try:   # the simulator's model plant fell back: the run says so, as an embedded run does
+        extra["plant_report"] = mark_run(out, sim.text("stderr"), summary)
+    except ValueError as exc:
+        raise HarnessError(f"vsbench sim: {exc}\n{sim.tail()}") from None
     events_path = out / "events.jsonl"
     events = [json.loads(line) for line in events_path.read_text().splitlines() if line.strip()] \
         if events_path.exists() else []

@@ -1,7 +1,8 @@
 """A HIL run is marked when the simulator process's model plant fell back: the plant's failure report goes
 through the simulator's stderr line (firmware_sim.plant.failure_report) into the host's run directory
-(hil.plant_report.mark_run) with the keys an embedded run has.  These tests use the simulator on the
-simulated clock (no process); the two-process path is checked in test_scenarios.py."""
+(hil.plant_report.mark_run) with the keys an embedded run has.  Most tests use the simulator on the
+simulated clock; one runs ``vsbench sim`` itself for 0.3 s; the two-process path of a healthy run is
+checked in test_scenarios.py (test_short_run_completes_over_each_transport)."""
 from __future__ import annotations
 
 import json
@@ -86,6 +87,26 @@ def test_the_host_s_own_keys_are_kept_and_no_summary_is_created(tmp_path):
     empty.mkdir()
     mark_run(empty, report_line({"count": 1, "first": []}), {})
     assert not (empty / "summary.json").exists()
+
+
+@pytest.mark.realtime
+def test_vsbench_sim_prints_its_plant_fallbacks_when_it_stops(monkeypatch, capsys):
+    """vsbench sim (in this process, on a python-can virtual bus, 0.3 s of wall clock) with the model's
+    solve raising: its last stderr line is the report, with the stand-in fallback and the error."""
+    import models.rod_driven as rd
+    from host.cli.main import main
+
+    def broken(*_a, **_k):
+        raise rd.InputError("injected: the model cannot solve this")
+
+    monkeypatch.setattr(rd, "solve", broken)
+    code = main(["sim", "--bench", str(BENCHES / "yang-sma.toml"), "--interface", "virtual", "--channel",
+                 f"vsbench-test-{uuid.uuid4().hex[:12]}", "--duration", "0.3"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    report = parse_report(err)
+    assert report is not None and err.strip().splitlines()[-1].startswith(PREFIX), err
+    assert report["count"] >= 1 and report["standin_fallbacks"] >= 1 and "injected" in report["last_error"]
 
 
 @pytest.mark.parametrize("line", [PREFIX + "{not json", PREFIX + '{"first": []}', PREFIX + '{"count": "2"}'])

@@ -138,6 +138,9 @@ def test_short_run_completes_over_each_transport(interface, tmp_path):
     with run.unless_frames_were_dropped():
         assert run.rc == 0, run.describe()
         assert run.summary["completed"] and not run.summary["aborted"]
+        # the simulator process's model plant solved every time, and the run says so (hil.plant_report)
+        assert run.summary["plant_report_source"] == "simulator process", run.describe()
+        assert run.summary["model_failures"] == 0 and run.summary["plant_fell_back"] is False
         logged = list(read_log(run.out / "frames.blf"))
         assert len(logged) == run.summary["frames"]
         assert all(decodes(m) for m in logged)

@@ -16,7 +16,7 @@ PREFIX = "vsbench sim: plant model failures "
 
 def report_line(report: dict) -> str:
     """``report`` (``Plant.failure_report()``) as the one stderr line (JSON after ``PREFIX``)."""
-    return PREFIX + json.dumps(report, sort_keys=True)
+    return PREFIX + json.dumps(report, sort_keys=True, default=str)
 
 
 def parse_report(stderr_text: str) -> dict | None:

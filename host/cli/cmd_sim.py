@@ -9,6 +9,9 @@ driver "qtm" as a Qualisys real-time server on 127.0.0.1 (--qtm-port P, default 
 
 Prints one line ``vsbench sim: ready <bench> on <interface> <channel> (<n> devices)`` on stderr once the
 bus is open; SIGINT/SIGTERM stop cleanly (bus shut down, log flushed).  Exit 2 on bad arguments or files.
+When it stops it prints the model plant's failed solves and fallbacks as one line
+``vsbench sim: plant model failures {json}`` (``firmware_sim.plant.failure_report``; the HIL harness marks
+the host's run with it).
 """
 from __future__ import annotations
 
@@ -81,6 +84,9 @@ def run(args: argparse.Namespace) -> int:
               f"{sim.frames_dropped} dropped, {sim.rx_malformed} malformed received"
               + (f", {bus.frames_not_forwarded} not forwarded (serial channel closed by the host)"
                  if getattr(bus, "frames_not_forwarded", 0) else ""), file=sys.stderr)
+        from firmware_sim.plant.failure_report import report_line  # its fallbacks, for whoever ran it (HIL)
+
+        print(report_line(sim.plant.failure_report()), file=sys.stderr, flush=True)
         return 0
     finally:
         for close in closers:
