@@ -87,8 +87,9 @@ def hil(sequence: Path, bench: Path, interface: str, tmp: Path, timeout_s: float
 def compiled_kernels(monkeypatch):
     """The simulator process solves with the compiled kernels from its first heartbeat.  Without this,
     ``vsbench sim`` on a stale ``models.jit`` stamp starts interpreted and switches to compiled code in the
-    middle of the run, and importing numba there stalls it for tenths of a second.  The embedded reference
-    run before it fills numba's cache, so loading it stays well inside the ready timeout."""
+    middle of the run, importing numba on the way.  On a loaded machine that can stall it past a device
+    heartbeat.  The embedded reference run before it fills numba's cache, so loading it stays well inside
+    the ready timeout."""
     monkeypatch.setenv("VSBENCH_JIT", "numba")
 
 

@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     s = result.summary
     state = "completed" if result.rc == 0 else f"ABORTED (exit {result.rc})"
     print(f"{state}: {seq.name} on {bench.name} over {args.interface}; reason: {s.get('reason', '?')}")
-    print(f"  run directory: {result.out} ({s.get('frames', 0)} frames logged by the host)")
+    print(f"  run directory: {result.out} ({s.get('frames', 0)} frames logged by the host, "
+          f"malformed_frames: {s.get('malformed_frames', '?')})")
     st = result.sim_stats
     if st:
         print(f"  simulator: {st['sent']} frames sent, {st['dropped']} dropped by fault injection, "
@@ -98,4 +99,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"  kernel socket drops: simulator {result.sim_socket_drops}, host {result.host_socket_drops}")
     if heard is not None:
         print(f"  independent listener: {heard} frames")
+    for m in s.get("metrics", {}).get("stiffness", []):     # tip loads hung by the simulator (load channel)
+        print(f"  stiffness {m.get('label')} {m.get('name')}: {m['stiffness_n_per_m']:.4g} "
+              f"+- {m.get('stiffness_se_n_per_m', float('nan')):.2g} N/m")
     return 0 if result.rc == 0 else (result.rc if result.rc and result.rc > 0 else 1)
