@@ -362,14 +362,35 @@ def pam_rows() -> list[Row]:
                         "14.8 %", "paper simulation", "Fig. 16 text, the paper's model", 100 * rz, ".1f", "%",
                         "predicted", ("the x 9 % (EI gain) and " if gain else "") + fit_tips,
                         error=f"{100 * rz - red_z:+.1f} points"))
+    rows += _pam_bend_gain_rows(pam_manipulator(), "preset", fit_tips)
+    return rows
+
+
+PAM_TABLE4_BEND_GAIN_PCT = {10e3: 145.0, 20e3: 155.0, 40e3: 134.0}   # paper 004 Table 4: PCI 20 -> 70 kPa
+
+
+def _pam_bend_gain_rows(robot, name: str, fitted_to: str) -> list[Row]:
+    """Table 4's bending-angle increase from PCI 20 to 70 kPa (PCII = PCIII = 15 kPa, no load) per PE."""
+    from models.pam.manipulator import PamInputs, bending_angle_rad, solve
+
+    rows = []
+    for pe, paper in PAM_TABLE4_BEND_GAIN_PCT.items():
+        low = solve(robot, PamInputs((pe, 20e3, 15e3, 15e3)))
+        high = solve(robot, PamInputs((pe, 70e3, 15e3, 15e3)), guess=low)
+        if not (low.converged and high.converged):
+            raise RuntimeError(f"pam PE {pe:g} Pa: {low.message}; {high.message}")
+        gain = 100.0 * (bending_angle_rad(high) / bending_angle_rad(low) - 1.0)
+        rows.append(Row(f"{name}: bending angle increase, PCI 20 -> 70 kPa at PE {pe / 1e3:g} kPa, no load", paper,
+                        f"{paper:g} %", "paper simulation", "Table 4 / Fig. 12a, the paper's model predictions",
+                        gain, ".1f", "%", "predicted", fitted_to, error=f"{gain - paper:+.1f} points"))
     return rows
 
 
 PAM_NOTES = (
-    "Every row compares with the paper's own model (Fig. 16): the paper prints no measured tip coordinate, and "
-    "Table 3's per-configuration errors (model against experiment) are missing, so nothing here is compared "
-    "with the robot.  The trends of Figs. 11-13, Table 5 and Fig. 17 (qualitative or ranges) are in the trend "
-    "table below.")
+    "Every row compares with the paper's own model (Fig. 16, and Table 4 summarising the predictions of "
+    "Figs. 11-12): the paper prints no measured tip coordinate, and Table 3's per-configuration errors (model "
+    "against experiment) are missing, so nothing here is compared with the robot.  The other trends (Fig. 13, "
+    "Table 5, Fig. 17: qualitative or ranges) and the ei-gain variant's are in the trend table below.")
 
 ROWS = {"yang-sma": (yang_sma_rows, YANG_SMA_NOTES), "sun-erem": (sun_erem_rows, SUN_EREM_NOTES),
         "isbister-endoscope": (isbister_rows, ISBISTER_NOTES), "twin-pivot": (twin_pivot_rows, TWIN_PIVOT_NOTES),
