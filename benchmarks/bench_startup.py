@@ -3,7 +3,8 @@ every bench's ``vsbench sim`` start, each in a fresh process on a fresh copy of 
 
     python benchmarks/bench_startup.py [--repeat 3] [--only erem] [--compile-timeout 900]
 
-Baseline: ``python -c "import numpy, scipy.optimize, can, cantools"``, run right before each measured command.
+Baseline: ``python -c "import numpy, scipy.optimize, can, cantools"``, run right before and right after each cold
+command (the machine's load moves within seconds: the ratio is against the baseline of the same moment).
 Cold, as after a fresh clone and ``pip install -e .``: the packages copied to a new temporary directory without
 any ``__pycache__`` (no byte code, no numba cache beside the sources), numba's cache and vsbench's DBC store in
 new empty directories (``NUMBA_CACHE_DIR``, ``VSBENCH_CACHE_DIR``); nothing from an earlier measurement is
@@ -128,6 +129,7 @@ def measure(cmd: list[str], robot: str, ready: str | None, repeat: int, compile_
                 base.append(timed([sys.executable, "-c", BASELINE], env, src))
                 t0 = time.perf_counter()
                 cold.append(timed(cmd, env, src, ready))
+                base.append(timed([sys.executable, "-c", BASELINE], env, src))
                 ready_s = wait_for_stamp(cache, robot, t0, compile_timeout)
                 comp.append(float("nan") if ready_s is None else ready_s)
                 stop_compilers(cache)
@@ -152,13 +154,13 @@ def main() -> int:
         rows.append((f"vsbench sim --bench {b.stem} (to ready)",
                      [py, "-m", "host.cli.main", "sim", "--bench", f"benches/{b.name}", "--interface", "virtual",
                       "--channel", f"bench-startup-{os.getpid()}-{b.stem}", "--duration", "5"], "ready", robot))
-    print(f"{'first use':52} {'base s':>6} {'cold s':>6} {'compile s':>9} {'warm s':>6} {'cold/base':>9} "
+    print(f"{'first use':60} {'base s':>6} {'cold s':>6} {'compile s':>9} {'warm s':>6} {'cold/base':>9} "
           f"{'warm/base':>9}")
     for label, cmd, ready, robot in rows:
         if a.only and a.only not in label:
             continue
         base, cold, comp, warm = measure(cmd, robot, ready, a.repeat, a.compile_timeout)
-        print(f"{label:52} {base:6.2f} {cold:6.2f} {comp:9.1f} {warm:6.2f} {cold / base:9.2f} {warm / base:9.2f}",
+        print(f"{label:60} {base:6.2f} {cold:6.2f} {comp:9.1f} {warm:6.2f} {cold / base:9.2f} {warm / base:9.2f}",
               flush=True)
     print(f"load average at end {os.getloadavg()[0]:.2f}")
     return 0
