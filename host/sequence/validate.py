@@ -10,7 +10,7 @@ import host.sequence.registry as registry
 from host.sequence.registry import StepType
 from host.sequence.schema import COMMON, REQUIRED, F, Ref, Sequence, Step
 from protocol.bench_file import Bench, load_bench
-from protocol.toml_table import check_unknown
+from protocol.toml_table import Key, check_unknown, check_value
 from protocol.tomlfile import FileError, TomlFile
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -124,23 +124,10 @@ class _Validator:
 
     # -- fields ------------------------------------------------------------------------------
     def _scalar_field(self, value, at: tuple, label: str, f: F):
-        """A text, bool or int field's value, checked."""
-        k = f.kind
-        if k == "text":
-            if not isinstance(value, str) or not value:
-                raise self.fail(at, f"{label}: expected a non-empty string, got {value!r}")
-            if f.choices and value not in f.choices:
-                raise self.fail(at, f"{label}: {value!r} is not one of {', '.join(f.choices)}")
-            return value
-        if k == "bool":
-            if not isinstance(value, bool):
-                raise self.fail(at, f"{label}: expected true or false, got {value!r}")
-            return value
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(at, f"{label}: expected an integer, got {value!r}")
-        if not f.lo <= value <= f.hi:
-            raise self.fail(at, f"{label}: {value} outside [{f.lo:g}, {f.hi:g}]")
-        return value
+        """A text, bool or int field's value, checked by the shared table validator (``protocol.toml_table``)."""
+        if f.kind == "int":
+            return check_value(self.doc, at, label, value, Key("int", lo=f.lo, hi=f.hi))
+        return check_value(self.doc, at, label, value, Key(f.kind, choices=f.choices))
 
     def field(self, raw: dict, kp: tuple, key: str, f: F, what: str, scope: dict):
         at = (*kp, key)
@@ -193,14 +180,18 @@ class _Validator:
                     raise self.fail(at, f"{label}: {value} takes the value {v:g} {f.unit} outside "
                                         f"[{lo:g}, {hi:g}] {f.unit}".rstrip())
             return Ref(var)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(at, f"{label}: expected a number" + (f" ({f.unit})" if f.unit else "") + f", got {value!r}")
-        if not math.isfinite(value):
+        if isinstance(value, float) and not math.isfinite(value):
             raise self.fail(at, f"{label}: {value} is not finite")
+        if isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)          # numbers are SI floats (and shown with :g in messages)
+        if math.isinf(lo) == math.isinf(hi):
+            return check_value(self.doc, at, label, value, Key("number", unit=f.unit, lo=lo, hi=hi))
+        # a half-open range is named as the step reference lists it, "outside [0, inf] A"
+        value = check_value(self.doc, at, label, value, Key("number", unit=f.unit))
         if not lo <= value <= hi:
             unit = f" {f.unit}" if f.unit else ""
             raise self.fail(at, f"{label}: {value:g}{unit} outside [{lo:g}, {hi:g}]{unit}")
-        return float(value)
+        return value
 
     def device(self, key, at: tuple, label: str, classes: tuple):
         if not isinstance(key, str):
