@@ -24,12 +24,13 @@ built-in types live in ``host.run.steps`` (one module per family) and are loaded
 from __future__ import annotations
 
 import dataclasses
+from abc import ABC, abstractmethod
 from typing import ClassVar
 
 from host.sequence.schema import NESTED, F, StepFields
 
 
-class StepType:
+class StepType(ABC):
     """One step type: its ``type`` (and ``method``: a stiffening method), its fields, its checks, its run."""
 
     type: ClassVar[str]
@@ -60,9 +61,9 @@ class StepType:
     def prepare(self, ctx) -> None:
         """Heavy set-up before arming when the sequence holds a step of this type (imports, model solves)."""
 
+    @abstractmethod
     def run(self, ctx, step, f: StepFields, bindings: dict):
         """A generator that yields once per control cycle and returns the step's result (a dict)."""
-        raise NotImplementedError(f"step type {self.type!r} has no run")
 
 
 _REGISTRY: dict[tuple[str, str | None], StepType] = {}
@@ -86,6 +87,8 @@ def register(step_class: type[StepType]) -> type[StepType]:
         raise ValueError(f"step type {key_of(step_class)!r} is already registered")
     if step_class.method is None and any(t == step_class.type for t, _ in _REGISTRY):
         raise ValueError(f"step type {step_class.type!r} is already registered with methods")
+    if step_class.method is not None and (step_class.type, None) in _REGISTRY:
+        raise ValueError(f"step type {step_class.type!r} is already registered without methods")
     _REGISTRY[key] = step_class()
     return step_class
 

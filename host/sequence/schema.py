@@ -46,7 +46,7 @@ class F:
     hi: float = math.inf
     choices: tuple = ()
     classes: tuple = ()          # roles / role_table: device classes allowed
-    limit: str | None = None     # role_table / number: name of a device-limit rule (see validate.LIMITS)
+    limit: str | None = None     # role_table: name of a device-limit rule (validate._Validator.limits)
     help: str = ""
 
 
