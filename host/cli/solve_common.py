@@ -5,12 +5,14 @@ Every solve command prints one JSON object with the same keys for every robot: `
 ``tip_rotation``, ``shape`` (m, base first), ``converged``, ``iterations``, ``residual``, ``tolerance``,
 ``message``, ``solve_ms``, ``internal`` (the robot's own results: rod forces, muscle forces, ...) and
 ``units``; with ``--repeat N`` also ``solve_ms_median`` over N further solves of the same problem and
-``repeat``.  ``--list-presets`` prints the robot's presets.  Bad arguments raise :class:`UsageError`;
-``guarded`` turns that into exit code 2.
+``repeat``.  ``--list-presets`` prints the robot's presets.  Bad arguments raise :class:`UsageError` (a
+:class:`host.cli.errors.CliError`); ``guarded`` turns it, or a model's ``InputError``, into the CLI's one error
+line, ``vsbench solve <robot>: error: ...`` on stderr, and exit status 2.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import re
@@ -18,10 +20,11 @@ import sys
 import time
 from typing import Callable, Sequence
 
+from host.cli.errors import CliError, fail
 from models.errors import InputError
 
 
-class UsageError(Exception):
+class UsageError(CliError):
     """A command-line argument or input file is wrong; the message names what and where."""
 
 
@@ -144,14 +147,24 @@ def run_solve_command(args: argparse.Namespace, solve_once: Callable[[], object]
 
 
 def guarded(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    """Decorator: a :class:`UsageError` (or a model's :class:`InputError`) becomes ``vsbench: error: ...`` on
-    stderr and exit code 2."""
-    def wrapper(args: argparse.Namespace) -> int:
+    """Decorator of a solve command's ``run``: a :class:`UsageError` (or any :class:`CliError`, or a model's
+    :class:`InputError`) becomes ``vsbench solve <robot>: error: ...`` on stderr (:func:`host.cli.errors.fail`)
+    and exit status 2; ``<robot>`` is the command's name in the CLI's command table."""
+    @functools.wraps(run)
+    def checked(args: argparse.Namespace) -> int:
         try:
             return run(args)
-        except (UsageError, InputError) as exc:
-            print(f"vsbench: error: {exc}", file=sys.stderr)
-            return 2
-    wrapper.__name__ = run.__name__
-    wrapper.__doc__ = run.__doc__
-    return wrapper
+        except (CliError, InputError) as exc:
+            return fail(command_name(run.__module__), str(exc))
+    return checked
+
+
+def command_name(module: str) -> str:
+    """``solve <robot>`` of the solve command implemented by ``module`` (``host.cli.main.COMMANDS``); plain
+    ``solve`` for a module not in the table."""
+    from host.cli.main import COMMANDS
+
+    for name, (module_name, _) in COMMANDS["solve"].items():
+        if module_name == module:
+            return f"solve {name}"
+    return "solve"

@@ -31,12 +31,12 @@ def _finite(v: float):
 
 def run(args: argparse.Namespace) -> int:
     import json
-    import sys
     from dataclasses import asdict
 
+    from host.cli.errors import fail
+
     def error(text: str) -> int:
-        print(f"vsbench solve sma-thermal: error: {text}", file=sys.stderr)
-        return 2
+        return fail("solve sma-thermal", text)
 
     from models.rod_driven.presets import preset
     from models.sma_thermal import TwoNodeSmaThermal

@@ -80,7 +80,7 @@ def test_the_erem_case_a_tip_is_off_axis_in_x_and_along_the_backbone_in_z(capsys
 def test_absurd_finite_input_is_an_error_or_not_converged_never_a_traceback(capsys, robot, argv):
     code, out, err = _solve(capsys, robot, *argv, "--json")
     if code == 2:
-        assert err.startswith("vsbench: error: ") and out == ""
+        assert err.startswith(f"vsbench solve {robot}: error: ") and out == ""
     else:
         rec = json.loads(out)
         assert code == (0 if rec["converged"] else 1)
