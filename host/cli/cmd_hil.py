@@ -100,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
     if heard is not None:
         print(f"  independent listener: {heard} frames")
     for m in s.get("metrics", {}).get("stiffness", []):     # tip loads hung by the simulator (load channel)
-        print(f"  stiffness {m.get('label')} {m.get('name')}: {m['stiffness_n_per_m']:.4g} "
+        bound = ", ".join(f"{k} = {v}" for k, v in (m.get("bindings") or {}).items())
+        print(f"  stiffness {m.get('name')}" + (f" ({bound})" if bound else "") + f": {m['stiffness_n_per_m']:.4g} "
               f"+- {m.get('stiffness_se_n_per_m', float('nan')):.2g} N/m")
     return 0 if result.rc == 0 else (result.rc if result.rc and result.rc > 0 else 1)
