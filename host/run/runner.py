@@ -30,6 +30,8 @@ __all__ = ["ABORT_EMCY", "RunAborted", "RunResult", "Runner"]
 
 @dataclass
 class RunResult:
+    """How a run ended: completed or aborted (why, at which step label), its exit status and summary.json."""
+
     ok: bool
     aborted: bool
     reason: str
@@ -39,6 +41,8 @@ class RunResult:
 
 
 class Runner:
+    """One sequence on one bench: arming, the control cycle, the steps (from the registry) and the safe stop."""
+
     def __init__(self, bench, sequence, node, rundir, operator, *, progress=None, configure: bool = True,
                  arm_timeout_s: float | None = None, stop_record_s: float = 0.3, mode: str = "embedded",
                  device_wait_s: float | None = None) -> None:
