@@ -6,6 +6,8 @@
 
 A bench tracker with driver "ndi" is played as an NDI Aurora on a pty, linked at its serial_port; one with
 driver "qtm" as a Qualisys real-time server on 127.0.0.1 (--qtm-port P, default the bench's command_port).
+With --load-socket PATH it plays the operator who hangs tip loads: a host's ``vsbench run --load-socket PATH``
+sends them over that Unix socket (``firmware_sim.load_channel``), one stderr line per load set.
 
 Prints one line ``vsbench sim: ready <bench> on <interface> <channel> (<n> devices)`` on stderr once the
 bus is open; SIGINT/SIGTERM stop cleanly (bus shut down, log flushed).  Exit 2 on bad arguments or files.
