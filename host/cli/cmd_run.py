@@ -2,9 +2,10 @@
 
 With no ``--interface`` the bench's firmware simulator runs in-process on a simulated clock (faster than
 real time; ``--realtime`` paces it on the wall clock); with ``--interface socketcan|slcan|udp_multicast
---channel C`` the same runner drives that bus in real time.  Exit status: 0 completed, 1 aborted (fault,
-timeout, refused command), 2 bad input (nothing sent), 130/143 stopped by SIGINT/SIGTERM (safe stop, data
-kept).  The reason is printed on stderr and stored in summary.json.
+--channel C`` the same runner drives that bus in real time; its tip loads are hung by a person at the console
+(Enter when done), or with ``--load-socket PATH`` by the ``vsbench sim --load-socket PATH`` process.  Exit
+status: 0 completed, 1 aborted (fault, timeout, refused command), 2 bad input (nothing sent), 130/143
+stopped by SIGINT/SIGTERM (safe stop, data kept).  The reason is printed on stderr and stored in summary.json.
 """
 from __future__ import annotations
 
