@@ -7,28 +7,25 @@ device's heartbeat, received after the first STOP, reads STOPPED or FAULT.  Exit
 confirmed, 1 naming those that did not within ``--timeout`` (or when no device was heard at all), 2 for
 bad arguments.  Every frame it sends or hears can be kept with ``--log FILE.blf``.
 
-It is a second host on the bus built from the run's own parts: the devices become the proxies of a
-``HostNode`` (the frames heard while discovering are handed to it first, so a drive's position from its
-TPDO is known), and each actuator proxy's own ``safe()`` sends what a run's safe stop sends for it (an SMA
-driver's current off, a motor's velocity 0, a CiA 402 drive's quick stop; a regulator or DAQ this host never
-commanded is left to its device's own NMT STOP safe state, as in a run); ``HostNode.nmt("STOP")`` sends
-HOST_NMT STOP and, on a bench with CANopen nodes, CiA 301 NMT STOP.  Unlike a run's host it sends no
-heartbeat, no SYNC, no SDO configuration: the host that armed the bench owns those, and a second producer
-of them on the bus would be wrong.  It commands every actuator, whatever state was last heard (a run's safe
-stop skips the devices not OPERATIONAL: they already hold their safe state).
+It is a second host on the bus built from the run's own parts, :mod:`host.safe_stop` (the view watching a bus
+makes the same stop): the devices become the proxies of a passive ``HostNode`` (the frames heard while
+discovering are handed to it first, so a drive's position from its TPDO is known), and each actuator proxy's
+own ``safe()`` sends what a run's safe stop sends for it (an SMA driver's current off, a motor's velocity 0, a
+CiA 402 drive's quick stop; a regulator or DAQ this host never commanded is left to its device's own NMT STOP
+safe state, as in a run); ``HostNode.nmt("STOP")`` sends HOST_NMT STOP and, on a bench with CANopen nodes,
+CiA 301 NMT STOP.  Unlike a run's host it sends no heartbeat, no SYNC, no SDO configuration: the host that
+armed the bench owns those, and a second producer of them on the bus would be wrong.  It commands every
+actuator, whatever state was last heard (a run's safe stop skips the devices not OPERATIONAL: they already
+hold their safe state).
 """
 from __future__ import annotations
 
 import argparse
 import sys
 from collections import deque
-from dataclasses import dataclass, field
 
 from host.cli.errors import CliError, reports_errors
-
-STOP_REPEAT_S = 0.1          # NMT STOP again every 100 ms until every device confirmed
-POLL_S = 0.002               # bus poll interval while listening
-CONFIRMING_STATES = ("STOPPED", "FAULT")
+from host.safe_stop import StopResult, passive_node, spin, stop_devices
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -91,80 +88,16 @@ def _open(args: argparse.Namespace):
 
 
 # -- the stop ----------------------------------------------------------------------------------
-@dataclass
-class StopResult:
-    """What came back: ``confirmed`` name -> STOPPED/FAULT; ``missing`` name -> last state heard (None: never)."""
-
-    confirmed: dict[str, str] = field(default_factory=dict)
-    missing: dict[str, str | None] = field(default_factory=dict)
-    safe_errors: dict[str, str] = field(default_factory=dict)
-
-
 def operator_stop(bench, bus, clock, log=None, *, discover_s: float, timeout_s: float, tick=None) -> StopResult:
-    """Discover the devices on ``bus`` (beside ``bench``'s, which may be None), command every actuator's safe
-    state through its proxy, then NMT STOP until every device confirmed or ``timeout_s``.  ``tick(t)`` is
-    called before each poll (an embedded simulator's ``step_until``, None on a real bus)."""
+    """Discover the devices on ``bus`` (beside ``bench``'s, which may be None), then stop them from a passive
+    node (:func:`host.safe_stop.stop_devices`: every actuator's safe state through its proxy, NMT STOP until
+    every device confirmed or ``timeout_s``).  ``tick(t)`` is called before each poll (an embedded
+    simulator's ``step_until``, None on a real bus)."""
     recorder = _RecordingBus(bus)
-    _spin(clock, clock.now() + discover_s, tick, recorder.take)
-    node = _stop_node(_with_heard(bench, recorder, bus), recorder, clock, log, tick)
+    spin(clock, clock.now() + discover_s, tick, recorder.take)
+    node = passive_node(_with_heard(bench, recorder, bus), recorder, clock, log, tick)
     node.poll(max_frames=len(recorder.kept) + 256)     # what was heard while discovering, then the bus
-    result = StopResult()
-    for proxy in node.proxies.values():
-        if proxy.actuator:
-            try:
-                proxy.safe()
-            except Exception as exc:  # as in a run's safe stop: keep going, every other device must still stop
-                result.safe_errors[proxy.name] = str(exc)
-    t_stop = clock.now()
-    deadline = t_stop + timeout_s
-    proxies = list(node.proxies.values())
-
-    def all_confirmed() -> bool:
-        return bool(proxies) and all(_confirmed(p, t_stop) for p in proxies)
-
-    while True:
-        node.nmt("STOP")
-        node.take_events()
-        _spin(clock, min(deadline, clock.now() + STOP_REPEAT_S), tick, node.poll, all_confirmed)
-        if all_confirmed() or clock.now() >= deadline:
-            break
-    for p in proxies:
-        if _confirmed(p, t_stop):
-            result.confirmed[p.name] = p.state
-        else:
-            result.missing[p.name] = p.state if p.heartbeat_t is not None else None
-    return result
-
-
-def _confirmed(proxy, t_stop: float) -> bool:
-    return proxy.heartbeat_t is not None and proxy.heartbeat_t >= t_stop and proxy.state in CONFIRMING_STATES
-
-
-def _spin(clock, until: float, tick, work, done=None) -> None:
-    """Call ``tick`` and ``work`` every ``POLL_S`` on ``clock`` until ``until`` (or ``done()``)."""
-    while True:
-        now = clock.now()
-        if tick is not None:
-            tick(now)
-        work()
-        if now >= until or (done is not None and done()):
-            return
-        clock.sleep_until(min(until, now + POLL_S))
-
-
-def _stop_node(bench, bus, clock, log, tick):
-    """A ``HostNode`` that only stops: its host heartbeat off, its CANopen nodes taken as configured, with no
-    configuration writes (the host that armed them did it: nothing is written by SDO or sent to pre-operational
-    from here, even after a node's boot-up)."""
-    from host.node import HostNode
-
-    node = HostNode(bench, bus, clock, log, tick=tick)
-    node.heartbeat_enabled = False
-    if node.canopen is not None:
-        for link in node.canopen.links.values():
-            link.configured = True
-            link.writes = []
-    return node
+    return stop_devices(node, clock, timeout_s, tick=tick)
 
 
 class _RecordingBus:

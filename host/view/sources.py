@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import time
 
+from host.safe_stop import CONFIRMING_STATES as STOPPED_STATES  # what `vsbench stop` accepts as confirmation
 from host.view import layout
 
-STOPPED_STATES = ("STOPPED", "FAULT")     # what `vsbench stop` accepts as a device's confirmation
 STALE_S = 0.2          # a run's snapshot older than this (wall) was published before anyone looked again
 FRESH_WAIT_S = 0.5     # how long /api/state waits for the fresh one
 

@@ -13,6 +13,7 @@ import dataclasses
 import struct
 import tomllib
 import uuid
+from collections import Counter
 from pathlib import Path
 
 import can
@@ -223,7 +224,7 @@ def test_the_stop_sends_the_safe_frames_a_runs_safe_stop_sends(stopped, tmp_path
 def test_the_stop_node_never_configures_a_canopen_node_even_after_its_boot_up():
     """Heartbeats of drive 1 -- operational, then a boot-up (a reboot mid-stop), then pre-operational -- make
     a run's host configure it by SDO; the stop's node sends nothing at all."""
-    from host.cli.cmd_stop import _stop_node
+    from host.safe_stop import passive_node
     from protocol.clock import SimClock
     from protocol.transport import BusConfig, open_bus
 
@@ -233,7 +234,7 @@ def test_the_stop_node_never_configures_a_canopen_node_even_after_its_boot_up():
     ear = can.Bus(interface="virtual", channel=cfg.channel)
     clock = SimClock()
     try:
-        node = _stop_node(bench, stop_bus, clock, None, None)
+        node = passive_node(bench, stop_bus, clock)
         for state in (0x05, 0x00, 0x7F):
             device.send(can.Message(arbitration_id=0x701, data=bytes([state]), is_extended_id=False))
             clock.advance(0.1)
@@ -244,3 +245,105 @@ def test_the_stop_node_never_configures_a_canopen_node_even_after_its_boot_up():
             bus.shutdown()
     assert [m.arbitration_id for m in heard] == [0x701, 0x701, 0x701]      # the device's frames only
     assert node.proxies["rod11"].state == "BOOT"
+
+
+class WatcherTap:
+    """The view's own segment of the bus: a plain python-can bridge between the bench's virtual channel and the
+    watcher's, forwarding every frame both ways; ``sent`` keeps each frame that came from the watcher's side,
+    where only the watcher sends."""
+
+    def __init__(self, bench_channel: str, watcher_channel: str) -> None:
+        self.bench_side = can.Bus(interface="virtual", channel=bench_channel)
+        self.watcher_side = can.Bus(interface="virtual", channel=watcher_channel)
+        self.sent: list = []
+
+    def pump(self) -> None:
+        for msg in drain(self.bench_side):
+            self.watcher_side.send(msg)
+        for msg in drain(self.watcher_side):
+            self.sent.append(msg)
+            self.bench_side.send(msg)
+
+    def close(self) -> None:
+        self.bench_side.shutdown()
+        self.watcher_side.shutdown()
+
+
+def test_the_views_watcher_sends_nothing_then_its_stop_sends_the_stops_frames(stopped):
+    """The view watching a bus (``BusWatcher``) sends not one frame: one watcher hears the bench boot and be
+    armed by a run's host (CANopen: boot-up and pre-operational heartbeats, the host's SDO configuration), a
+    second one joins it running (operational drives it never saw configured).  The second one's STOP then
+    sends the frames ``vsbench stop`` sends (each actuator's safe frame once, then NMT STOP only) and every
+    device confirms."""
+    from firmware_sim.simulator import Simulator
+    from host.node import HostNode
+    from host.view.watch import BusWatcher
+    from protocol.clock import SimClock
+    from protocol.transport import BusConfig, open_bus
+
+    path, bench, db, nodes = (stopped[k] for k in ("path", "bench", "db", "nodes"))
+    bench_channel = f"watch-bench-{uuid.uuid4().hex[:10]}"
+    sim_bus, run_bus = open_bus(BusConfig("virtual", bench_channel)), open_bus(BusConfig("virtual", bench_channel))
+    clock = SimClock()
+    taps: list[WatcherTap] = []
+    watchers: list = []
+    buses = [sim_bus, run_bus]
+
+    def bench_tick(t: float) -> None:
+        sim.step_until(t)
+        for tap in taps:
+            tap.pump()
+
+    def run_tick(t: float) -> None:             # the run's host cycle: the bench, then the watchers, both ways
+        bench_tick(t)
+        for watcher in watchers:
+            watcher.service()
+        for tap in taps:
+            tap.pump()
+
+    def watch() -> tuple:
+        channel = f"watch-view-{uuid.uuid4().hex[:10]}"
+        taps.append(WatcherTap(bench_channel, channel))
+        buses.append(open_bus(BusConfig("virtual", channel)))
+        watchers.append(BusWatcher(bench, buses[-1], clock, shapes=False, tick=bench_tick))
+        return watchers[-1], taps[-1]
+
+    def heard_from(tap) -> Counter:
+        return Counter(classify_host_frame(db, m, nodes) or hex(m.arbitration_id) for m in tap.sent)
+
+    try:
+        sim = Simulator(bench, sim_bus, clock, seed=0)
+        early, early_tap = watch()
+        host = HostNode(bench, run_bus, clock, tick=run_tick)
+        assert host.wait_for(lambda: all(p.state == "PREOP" for p in host.proxies.values()), 5.0)
+        host.nmt("START")
+        assert host.wait_for(lambda: all(p.state == "OPERATIONAL" for p in host.proxies.values()), 5.0)
+        late, late_tap = watch()
+        for p in host.proxies.values():
+            if p.device_class == "sma":
+                p.set_current(1.0)
+            elif p.device_class == "motor" and p.actuator:
+                p.set_velocity(0.002)
+        host.spin_until(clock.now() + 0.5)
+        for watcher, tap in ((early, early_tap), (late, late_tap)):
+            assert tap.sent == [], heard_from(tap)
+            watched = {p.name: p.state for p in watcher.node.proxies.values()}
+            assert set(watched.values()) == {"OPERATIONAL"}, watched      # it did watch: every device as it is
+
+        result = late.stop_now()                # the run's host falls silent: the bus is the view's
+        bench_tick(clock.now())
+    finally:
+        for bus in buses:
+            bus.shutdown()
+        for tap in taps:
+            tap.close()
+    assert early_tap.sent == [], heard_from(early_tap)
+    sent = [classify_host_frame(db, m, nodes) for m in late_tap.sent]
+    assert None not in sent, sent
+    first_nmt = next(i for i, f in enumerate(sent) if f[0] in ("host_nmt", "canopen_nmt"))
+    safe, after = sent[:first_nmt], sent[first_nmt:]
+    assert sorted(safe) == sorted(expected_safe_frames(path)) == sorted(stopped["safe"])
+    assert set(after) == set(stopped["after"])                     # NMT STOP only: no SYNC, SDO, heartbeat
+    assert result["ok"] and result["missing"] == [], result
+    assert set(result["devices"]) == {d.name for d in bench.devices if d.on_bus}
+    assert set(result["devices"].values()) == {"STOPPED"}, result

@@ -186,7 +186,7 @@ def test_vsbench_view_watches_the_bus(bus_view, capsys):
 
 
 def test_stop_with_the_token_stops_every_device(bus_view):
-    """The view's part (token checked, SMA off, NMT STOP on the wire) within 0.5 s of the request; every
+    """The view's part (token checked, safe states, NMT STOP on the wire) within 0.5 s of the request; every
     device then confirms STOPPED, seen by the witness.  How fast the devices answer is the simulator
     thread's, which lags real time on a loaded machine: the 0.5 s of the whole chain is asserted on the
     embedded run (tests/view/test_view_browser.py), where the bus has its own clock."""
