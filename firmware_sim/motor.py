@@ -267,8 +267,18 @@ class DcMotorFirmware(_MotorBase):
         imax = config["max_current"]
         vmax = config["max_velocity"]
         lo, hi = config["position_min"], config["position_max"]
-        if self._drift is not None:
+        drift = self._drift
+        if (self._still is not None and self._still == self._physics_inputs()
+                and (drift is None or t < self._drift_until)):
+            # at rest with the same inputs (a STATUS or heartbeat tick of a sleeping drive): the substep
+            # would leave the state as it is, or wind a stalled drive up by its constant step
+            if drift is not None:
+                self._catch_up(t + dt, dt)
+            self._physics_t = t
+            return
+        if drift is not None:
             self._catch_up(t, dt)
+            self._drift = None
         self._physics_t = t
         mode = self.mode
         omega = self.omega
@@ -394,9 +404,9 @@ class DcMotorFirmware(_MotorBase):
             self._still, self._drift, self._drift_until = inputs, (di, dintegral), t + n * dt
 
     def _catch_up(self, t: float, dt: float) -> None:
-        """Add the wind-up of the substeps skipped while stalled (closed form: a constant step per substep)."""
+        """Add the wind-up of the substeps after the last computed one and before ``t`` (closed form: a
+        constant step per substep)."""
         di, dintegral = self._drift
-        self._drift = None
         n = round((t - self._physics_t) / dt) - 1
         if n > 0:
             self.i += n * di

@@ -74,6 +74,10 @@ class Simulator:
                            if stepping == "event" and type(fw).tick is Firmware.tick and hasattr(fw, "next_wake")}
         for fw in self._order:
             fw.wake_t = -math.inf
+        # sleeping actuators whose physics covers the substeps it slept through when next ticked (an SMA
+        # driver's settled current): woken before every plant update that reads them
+        self._read_by_plant = [fw for fw in self._actuators
+                               if fw in self._scheduled and getattr(fw, "catches_up", False)]
         self.plant = make_plant(bench, self.devices)
         self.faults: FaultPlan = plan_from(faults, bench, {n: fw.device_class for n, fw in self.devices.items()})
         self._events = list(self.faults.events)
@@ -192,6 +196,9 @@ class Simulator:
             self._apply_event(self._events.pop(0), t)
         while self._pending and self._pending[0][0] <= t + 1e-12:
             self._dispatch(self._pending.popleft()[1], t)
+        if plant and self._read_by_plant and self.plant.due(t):
+            for fw in self._read_by_plant:
+                fw.wake_t = -math.inf
         self._tick_all(self._actuators, t)
         if plant:
             self.plant.update(t)

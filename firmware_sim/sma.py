@@ -59,15 +59,29 @@ class SmaDriverModel:
                    initial_temperature_c=init)
 
 
+SLEEP_MAX_S = 0.02         # longest stretch of substeps a driver with a settled current covers in one update
+
+
 class SmaDriverFirmware(Firmware):
+    """Event stepping: once the current loop has settled (the current equals its target exactly), the
+    temperature is a linear system under a constant input, so the driver sleeps between its frames and the
+    plant's reads (``catches_up``: the simulator wakes it before each plant update) and covers the substeps
+    it slept through in one exact zero-order-hold update; it sleeps only while the over-temperature limit is
+    out of reach within the stretch (``SLEEP_MAX_S``, the wire's fastest rise bounded from its power and
+    conduction)."""
+
     device_class = "sma"
     is_actuator = True
+    catches_up = True
 
     def _init_physics(self) -> None:
         m = self.model
         self.temperature_c = m.initial_temperature_c if m.initial_temperature_c is not None else m.thermal.ambient_c
         self.body_temperature_c = self.temperature_c     # two-node model only (wire + body)
         self.current_a = 0.0
+        self._physics_t = -math.inf
+        self._settled: tuple | None = None     # inputs under which the current stays as it is (None: moving)
+        self._sleep_until = -math.inf
 
     def _reset_physics_outputs(self) -> None:
         self.setpoint_a = 0.0
@@ -88,7 +102,43 @@ class SmaDriverFirmware(Firmware):
         self.enabled = bool(s["enable"])
         self.setpoint_a = float(s["current_setpoint"]) if self.enabled else 0.0
 
+    def _inputs(self) -> tuple:
+        return (self.enabled, self.setpoint_a, self.saturation_limit, self.config["max_current"],
+                self.config["max_duty"])
+
+    def physics_wake(self, t: float) -> float:
+        if self._settled is not None and self._settled == self._inputs():
+            return self._sleep_until
+        return t
+
+    def _heat(self, current_a: float, dt: float) -> None:
+        """Exact zero-order-hold update of the temperatures over ``dt`` at a constant current."""
+        m = self.model
+        if isinstance(m.thermal, TwoNodeSmaThermal):
+            self.temperature_c, self.body_temperature_c = m.thermal.step_c(
+                (self.temperature_c, self.body_temperature_c), current_a, dt)
+        else:
+            self.temperature_c = step_temperature_c(m.thermal, self.temperature_c, current_a, dt)
+
+    def _fastest_rise_c_s(self) -> float:
+        """An upper bound of the wire's heating rate near the present state, K/s (Joule heat plus conduction
+        from the hotter neighbour, that difference doubled against its change within a stretch)."""
+        th = self.model.thermal
+        power = self.current_a ** 2 * th.resistance_ohm
+        if isinstance(th, TwoNodeSmaThermal):
+            g, c, other = th.wire_body_w_k, th.wire_capacity_j_k, self.body_temperature_c
+        else:
+            g, c, other = th.conductance_w_k, th.heat_capacity_j_k, th.ambient_c
+        return (power + 2.0 * g * abs(other - self.temperature_c)) / c
+
     def physics(self, t: float, dt: float) -> None:
+        if self._settled is not None:
+            slept = round((t - self._physics_t) / dt) - 1
+            if slept > 0:
+                self._heat(self.current_a, slept * dt)   # the substeps slept through: the current held
+        self._physics_t = t
+        self._settled = None
+        before = (self.current_a, self.duty, self.limited)
         m = self.model
         R = m.thermal.resistance_ohm
         target = self.setpoint_a if self.enabled else 0.0
@@ -96,20 +146,23 @@ class SmaDriverFirmware(Firmware):
         target, sat = self.saturate(target, self.config["max_current"])
         self.limited = sat or target > cap + 1e-12
         target = min(target, cap)
+        inputs = self._inputs()
         if target == 0.0 and self.current_a < 1e-6:
             self.current_a = 0.0         # the driver's output stage is off: no residual current
         else:
             self.current_a = target + (self.current_a - target) * math.exp(-dt / m.current_time_constant_s)
         self.duty = min(1.0, self.current_a * R / m.supply_voltage_v)
-        if isinstance(m.thermal, TwoNodeSmaThermal):
-            self.temperature_c, self.body_temperature_c = m.thermal.step_c(
-                (self.temperature_c, self.body_temperature_c), self.current_a, dt)
-        else:
-            self.temperature_c = step_temperature_c(m.thermal, self.temperature_c, self.current_a, dt)
-        if self.temperature_c > self.config["overtemp_limit"]:
+        self._heat(self.current_a, dt)
+        limit = self.config["overtemp_limit"]
+        if self.temperature_c > limit:
             self.raise_fault(t, "OVER_TEMPERATURE", detail=self.pid("overtemp_limit"), value=self.temperature_c)
             self.current_a = 0.0
             self.duty = 0.0
+        elif (self.current_a, self.duty, self.limited) == before and self._inputs() == inputs:
+            rise = self._fastest_rise_c_s()
+            if self.temperature_c + rise * SLEEP_MAX_S < limit:
+                self._settled = inputs
+                self._sleep_until = t + SLEEP_MAX_S
 
     def send_status(self, t: float) -> None:
         self._queue(t, "STATUS", current=self.current_a, duty=self.duty, temperature=self.temperature_c,

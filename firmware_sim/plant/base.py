@@ -70,6 +70,10 @@ class Plant:
         self._next_solve_t = -np.inf
 
     # -- the loop ------------------------------------------------------------------------------
+    def due(self, t: float) -> bool:
+        """Whether :meth:`update` at ``t`` reads the actuators (its solve period has elapsed)."""
+        return t >= self._next_solve_t
+
     def update(self, t: float) -> None:
         """Every ``solve_period_s``: re-solve if the inputs moved by more than ``change_tolerance``, and
         hand the sensors the new state (sensor devices add their own noise and sampling)."""
@@ -117,6 +121,9 @@ class NullPlant(Plant):
 
     def update(self, t: float) -> None:
         return
+
+    def due(self, t: float) -> bool:
+        return False
 
     def truth(self) -> dict:
         return {"robot": self.robot, "external_load_n": self.external_load_n.copy(), "solves": 0}
