@@ -95,66 +95,91 @@ def _set(root, keypath: tuple, value) -> None:
     node[keypath[-1]] = value
 
 
-# noqa reason (C901): one branch per target kind of the catalog; splitting it is a refactor of its own
-def build_catalog(bench, sequence_data: dict, faults: dict) -> Catalog:  # noqa: C901
+def build_catalog(bench, sequence_data: dict, faults: dict) -> Catalog:
     """Every target of a (validated) bench, the raw data of its sequence file and a raw fault plan."""
-    from host.sequence.schema import STEPS, fields_of
+    cat = Catalog()
+    _bench_targets(cat, bench)
+    _step_targets(cat, sequence_data.get("steps") or [], ("steps",), "")
+    _preset_targets(cat, bench)
+    _fault_targets(cat, faults)
+    return cat
+
+
+def _bench_targets(cat: Catalog, bench) -> None:
+    """``bench.devices.<name>.*`` of every device, then ``bench.plant.<key>`` and ``bench.host.<key>``."""
     from protocol.spec import load_spec
 
-    cat = Catalog()
     spec = load_spec()
     raw_devices = bench.source.data.get("devices", [])
     for i, d in enumerate(bench.devices):
-        cls = spec.classes[d.device_class]
-        base = f"bench.devices.{d.name}"
-        for pname, p in cls.params.items():
-            if f"{pname}_s" in _PERIOD_KEYS:      # set by the bench's own period keys (listed below)
-                continue
-            if p.writable:
-                cat.add(Target(f"{base}.params.{pname}", d.params.get(pname, p.default), p.unit, "bench",
-                               (("devices", i, "params", pname),)))
-        for key, unit in _PERIOD_KEYS.items():
-            cat.add(Target(f"{base}.{key}", getattr(d, key), unit, "bench", (("devices", i, key),)))
-        for key, v in (raw_devices[i].get("model") or {}).items():
-            if not isinstance(v, (dict, list)):
-                cat.add(Target(f"{base}.model.{key}", v, preset_params.unit_of(key), "bench",
-                               (("devices", i, "model", key),)))
+        _device_targets(cat, i, d, spec.classes[d.device_class], raw_devices[i])
     for section in ("plant", "host"):
         for key, v in (bench.source.data.get(section) or {}).items():
             if not isinstance(v, (dict, list)):
                 cat.add(Target(f"bench.{section}.{key}", v, preset_params.unit_of(key), "bench", ((section, key),)))
 
-    def steps(raw: list, kp: tuple, label: str) -> None:
-        for i, s in enumerate(raw):
-            if not isinstance(s, dict) or s.get("type") not in STEPS and s.get("type") != "stiffen":
-                continue
-            lab = f"{label}{i + 1}"
-            name = s.get("name") if isinstance(s.get("name"), str) else f"{s['type']}{lab}"
-            try:
-                fields = fields_of(s["type"], s.get("method"))
-            except KeyError:
-                continue
-            for fname, f in fields.items():
-                if fname in ("type", "name", "method", "steps"):
-                    continue
-                at = (*kp, i, fname)
-                if f.kind == "role_table" and isinstance(s.get(fname), dict):
-                    for role, v in s[fname].items():
-                        cat.add(Target(f"sequence.steps.{name}.{fname}.{role}", v, f.unit, "sequence", ((*at, role),)))
-                elif f.kind in ("number", "int", "bool", "text", "vec3", "numbers"):
-                    v = s.get(fname, f.default if f.default is not None and not _required(f) else None)
-                    cat.add(Target(f"sequence.steps.{name}.{fname}", v, f.unit, "sequence", (at,)))
-            if isinstance(s.get("steps"), list):
-                steps(s["steps"], (*kp, i, "steps"), f"{lab}.")
 
-    steps(sequence_data.get("steps") or [], ("steps",), "")
+def _device_targets(cat: Catalog, i: int, d, cls, raw_device: dict) -> None:
+    """Device ``i`` of the bench: its class's writable parameters, its periods, its scalar model keys."""
+    base = f"bench.devices.{d.name}"
+    for pname, p in cls.params.items():
+        if f"{pname}_s" in _PERIOD_KEYS:      # set by the bench's own period keys (listed below)
+            continue
+        if p.writable:
+            cat.add(Target(f"{base}.params.{pname}", d.params.get(pname, p.default), p.unit, "bench",
+                           (("devices", i, "params", pname),)))
+    for key, unit in _PERIOD_KEYS.items():
+        cat.add(Target(f"{base}.{key}", getattr(d, key), unit, "bench", (("devices", i, key),)))
+    for key, v in (raw_device.get("model") or {}).items():
+        if not isinstance(v, (dict, list)):
+            cat.add(Target(f"{base}.model.{key}", v, preset_params.unit_of(key), "bench",
+                           (("devices", i, "model", key),)))
 
+
+def _step_targets(cat: Catalog, raw: list, kp: tuple, label: str) -> None:
+    """``sequence.steps.<step name>.<field>`` of the raw steps at keypath ``kp``, nested steps included (an
+    unnamed step is named by its type and its 1-based position, ``label`` the positions of its parents)."""
+    from host.sequence.schema import STEPS, fields_of
+
+    for i, s in enumerate(raw):
+        if not isinstance(s, dict) or s.get("type") not in STEPS and s.get("type") != "stiffen":
+            continue
+        lab = f"{label}{i + 1}"
+        name = s.get("name") if isinstance(s.get("name"), str) else f"{s['type']}{lab}"
+        try:
+            fields = fields_of(s["type"], s.get("method"))
+        except KeyError:
+            continue
+        _field_targets(cat, s, name, fields, (*kp, i))
+        if isinstance(s.get("steps"), list):
+            _step_targets(cat, s["steps"], (*kp, i, "steps"), f"{lab}.")
+
+
+def _field_targets(cat: Catalog, s: dict, name: str, fields: dict, at_step: tuple) -> None:
+    """The fields of one raw step ``s`` named ``name``; a role table gives one target per role present."""
+    for fname, f in fields.items():
+        if fname in ("type", "name", "method", "steps"):
+            continue
+        at = (*at_step, fname)
+        if f.kind == "role_table" and isinstance(s.get(fname), dict):
+            for role, v in s[fname].items():
+                cat.add(Target(f"sequence.steps.{name}.{fname}.{role}", v, f.unit, "sequence", ((*at, role),)))
+        elif f.kind in ("number", "int", "bool", "text", "vec3", "numbers"):
+            v = s.get(fname, f.default if f.default is not None and not _required(f) else None)
+            cat.add(Target(f"sequence.steps.{name}.{fname}", v, f.unit, "sequence", (at,)))
+
+
+def _preset_targets(cat: Catalog, bench) -> None:
+    """``preset.<parameter>`` of the bench's robot preset, when it has one (``cat.preset_base``)."""
     cat.preset_base = preset_params.base_preset(bench)
     if cat.preset_base is not None:
         module, name = cat.preset_base
         for pname, v in preset_params.parameters(module, name).items():
             cat.add(Target(f"preset.{pname}", v, preset_params.unit_of(pname), "preset", ((pname,),)))
 
+
+def _fault_targets(cat: Catalog, faults: dict) -> None:
+    """``faults.<key>`` of the plan's scalars (with their defaults), ``faults.<kind>.<index>.<key>`` of its lists."""
     for key, (unit, default) in _FAULT_SCALARS.items():
         cat.add(Target(f"faults.{key}", faults.get(key, default), unit, "faults", ((key,),)))
     for kind, items in faults.items():
@@ -164,7 +189,6 @@ def build_catalog(bench, sequence_data: dict, faults: dict) -> Catalog:  # noqa:
                     for key, v in item.items():
                         cat.add(Target(f"faults.{kind}.{j}.{key}", v, preset_params.unit_of(key), "faults",
                                        ((kind, j, key),)))
-    return cat
 
 
 def _required(f) -> bool:
