@@ -6,6 +6,9 @@ motors, then falls silent (a hung host); ``operator_stop`` from a second host mu
 command exactly once -- SMA current off, native motor velocity 0, CiA 402 drive quick stop, nothing to a DAQ
 it never commanded -- then NMT STOP (HOST_NMT and CiA 301) and nothing else (no heartbeat, SYNC or SDO), and
 every device must answer STOPPED.  The expected frames are read from the bench TOML by the test itself.
+
+The view watching a bus (``host.view.watch.BusWatcher``) is the same second host: on its own segment of the
+virtual bus, bridged by plain python-can, it must send nothing while it watches and, on STOP, these frames.
 """
 from __future__ import annotations
 
