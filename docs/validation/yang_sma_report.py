@@ -300,6 +300,8 @@ def main() -> None:
     for k, src in preset_sources("yang-sma").items():
         obj = robot
         for part in k.split("."):
+            if not hasattr(obj, part) and hasattr(obj, "one_node_equivalent"):
+                obj = obj.one_node_equivalent()     # the two-node thermal model's one-node h (sma-thermal.md)
             obj = getattr(obj, part)
         w(f"| `{k}` | {obj if not isinstance(obj, float) else f'{obj:.6g}'} | {src} |")
     w("")
