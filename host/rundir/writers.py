@@ -15,6 +15,7 @@ import csv
 import json
 import math
 from datetime import datetime
+from itertools import repeat
 from pathlib import Path
 
 from protocol.trafficlog import FrameLog
@@ -82,6 +83,9 @@ class EventLog:
             self._fh.close()
 
 
+REPR_CACHE_SIZE = 100_000     # float reprs kept by a signals writer
+
+
 class SignalWriter:
     """CSV with a fixed header: ``set_columns`` once, then ``write(t, values)`` (dict by signal name)."""
 
@@ -91,6 +95,7 @@ class SignalWriter:
         self._csv = csv.writer(self._fh)
         self.columns: list[str] | None = None
         self.rows = 0
+        self._reprs: dict[float, str] = {}
         self.flush_every = flush_every
 
     def set_columns(self, columns: list[tuple[str, str]]) -> None:
@@ -99,13 +104,36 @@ class SignalWriter:
         self._fh.flush()
 
     def write(self, t: float, values: dict) -> None:
-        row = [f"{t:.6f}"]
-        for c in self.columns:
-            v = values.get(c, "")
+        """One row: a float's cell is its repr ("" if not finite), anything else as the csv module writes it
+        (None empty, str otherwise, quoted when it holds a comma, a quote or a line break).  The row is
+        joined here rather than by the csv module, and the reprs of recurring values are kept: the same
+        bytes, in a fraction of the time (a bench's row has ~150 cells, one row per control cycle)."""
+        reprs = self._reprs
+        if len(reprs) > REPR_CACHE_SIZE:
+            reprs.clear()
+        cells = [f"{t:.6f}"]
+        add = cells.append
+        for v in map(values.get, self.columns, repeat("")):
+            cls = v.__class__
+            if cls is float:
+                cell = reprs.get(v)
+                if cell is None:
+                    cell = repr(v) if -math.inf < v < math.inf else ""
+                    if v:                      # 0.0 and -0.0 are one key but two reprs
+                        reprs[v] = cell
+                add(cell)
+                continue
+            if v is None:
+                add("")
+                continue
             if isinstance(v, float):
-                v = repr(v) if math.isfinite(v) else ""
-            row.append(v)
-        self._csv.writerow(row)
+                cell = repr(v) if math.isfinite(v) else ""
+            else:
+                cell = v if cls is str else str(v)
+            if "," in cell or '"' in cell or "\n" in cell or "\r" in cell:
+                cell = '"' + cell.replace('"', '""') + '"'
+            add(cell)
+        self._fh.write(",".join(cells) + "\r\n")
         self.rows += 1
         if self.rows % self.flush_every == 0:
             self._fh.flush()
