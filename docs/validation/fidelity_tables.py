@@ -59,7 +59,7 @@ class Row:
 
     def ours_text(self) -> str:
         vals = self.ours if isinstance(self.ours, tuple) else (self.ours,)
-        body = ", ".join(format(v, self.fmt) for v in vals)
+        body = ", ".join(_num(v, self.fmt) for v in vals)
         return (f"({body})" if len(vals) > 1 else body) + (f" {self.unit}" if self.unit else "")
 
     def error_text(self) -> str:
@@ -78,8 +78,20 @@ def _error(paper, ours, unit: str = "") -> str:
         if lo <= ours <= hi:
             return "inside the range"
         off = ours - hi if ours > hi else ours - lo
-        return f"outside by {off:+.2f} {unit}".rstrip()
-    return f"{100.0 * (ours - paper) / paper:+.1f} %"
+        return f"outside by {_num(off, '+.2f')} {unit}".rstrip()
+    return f"{_num(100.0 * (ours - paper) / paper, '+.1f')} %"
+
+
+def _num(value: float, fmt: str) -> str:
+    """``value`` formatted with ``fmt``, a value that rounds to zero printed as an unsigned 0 (so rounding
+    noise at 1e-12 cannot flip "-0.0" to "+0.0" between runs)."""
+    text = format(value, fmt)
+    return format(0.0, fmt.lstrip("+")) if float(text) == 0.0 else text
+
+
+def _points(delta: float) -> str:
+    """A difference of two percentages, in percentage points."""
+    return f"{_num(delta, '+.1f')} points"
 
 
 def render(robot: str, rows: list[Row], notes: str = "") -> str:
@@ -228,7 +240,7 @@ def sun_erem_rows() -> list[Row]:
             rows.append(Row(f"Table 4 stiffness change K_L/K_U - 1, case {case}", paper, f"{paper:.2f} %", kind,
                             "Table 4", change, ".2f", "%", "fitted" if case == 2 else "predicted",
                             lock if case == 2 else f"case a and {lock}",
-                            error=f"{change - paper:+.1f} points"))
+                            error=_points(change - paper)))
     return rows
 
 
@@ -357,11 +369,11 @@ def pam_rows() -> list[Row]:
                         "9 %", "paper simulation", "Fig. 16 text, the paper's model", 100 * rx, ".1f", "%",
                         "fitted" if gain else "predicted",
                         "this 9 % (the EI gain), and " + fit_tips if gain else fit_tips,
-                        error=f"{100 * rx - red_x:+.1f} points"))
+                        error=_points(100 * rx - red_x)))
         rows.append(Row(f"{name}: 1 kg, B's z displacement smaller than A's by", red_z,
                         "14.8 %", "paper simulation", "Fig. 16 text, the paper's model", 100 * rz, ".1f", "%",
                         "predicted", ("the x 9 % (EI gain) and " if gain else "") + fit_tips,
-                        error=f"{100 * rz - red_z:+.1f} points"))
+                        error=_points(100 * rz - red_z)))
     rows += _pam_bend_gain_rows(pam_manipulator(), "preset", fit_tips)
     return rows
 
@@ -382,7 +394,7 @@ def _pam_bend_gain_rows(robot, name: str, fitted_to: str) -> list[Row]:
         gain = 100.0 * (bending_angle_rad(high) / bending_angle_rad(low) - 1.0)
         rows.append(Row(f"{name}: bending angle increase, PCI 20 -> 70 kPa at PE {pe / 1e3:g} kPa, no load", paper,
                         f"{paper:g} %", "paper simulation", "Table 4 / Fig. 12a, the paper's model predictions",
-                        gain, ".1f", "%", "predicted", fitted_to, error=f"{gain - paper:+.1f} points"))
+                        gain, ".1f", "%", "predicted", fitted_to, error=_points(gain - paper)))
     return rows
 
 
