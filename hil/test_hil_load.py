@@ -12,7 +12,7 @@ acceptance, `yang-sma-stiffening` on `yang-sma-canopen` and `pam-cocontraction` 
 `pam-manipulator-canopen`.  Each runs in HIL on both benches and is compared with the native bench's
 embedded run (every stiffness within 5 %, no malformed frame).  They run over udp_multicast and over
 SocketCAN vcan0, which skips with the kernel's reason where there is none.  Both tests give the
-project-protocol devices a 0.5 s watchdog and a 0.2 s heartbeat (see ``relaxed_watchdogs``).
+project-protocol devices a 0.5 s watchdog and every device a 0.2 s heartbeat (see ``relaxed_watchdogs``).
 """
 from __future__ import annotations
 
@@ -66,11 +66,21 @@ def stiffnesses(summary: dict) -> list[float]:
 
 
 def relaxed_watchdogs(bench: Path) -> dict:
-    """per_device overrides for the project-protocol devices: watchdog 0.5 s instead of 0.1 s, heartbeat every
-    0.2 s (host's loss limit 0.6 s).  A loaded 2-core machine stalls a process for 0.1-0.3 s.  Watchdogs and
-    heartbeats are not this test's subject and do not enter a stiffness."""
-    return {d.name: {"watchdog_timeout_s": RELAXED_WATCHDOG_S, "heartbeat_period_s": RELAXED_HEARTBEAT_S}
-            for d in load_bench(bench).devices if d.driver == "vsbench"}
+    """per_device overrides: every device's watchdog on the host 0.5 s instead of 0.1 s (CANopen: heartbeat
+    consumer time 0x1016) and its heartbeat every 0.2 s (CANopen: producer time 0x1017), so the host's loss
+    limit is 0.6 s.  A loaded 2-core machine stalls a process for 0.1-0.3 s.  Watchdogs and heartbeats are
+    not this test's subject and do not enter a stiffness."""
+    b = load_bench(bench)
+    out = {}
+    for d in b.devices:
+        if d.driver == "vsbench":
+            out[d.name] = {"watchdog_timeout_s": RELAXED_WATCHDOG_S, "heartbeat_period_s": RELAXED_HEARTBEAT_S}
+        elif d.canopen is not None:
+            table = dict(b.source.data["devices"][d.index]["canopen"])
+            table["heartbeat_producer_ms"] = round(1000 * RELAXED_HEARTBEAT_S)
+            table["heartbeat_consumer_ms"] = round(1000 * RELAXED_WATCHDOG_S)     # the node's host watchdog
+            out[d.name] = {"canopen": table}
+    return out
 
 
 def hil(sequence: Path, bench: Path, interface: str, tmp: Path, timeout_s: float):
