@@ -30,6 +30,7 @@ def test_vsbench_hil_runs_a_sequence_against_the_simulator_process(capsys, tmp_p
     assert rc == 0, out
     assert out.startswith("completed: pam-pressure-hold.toml on pam-manipulator.toml over udp_multicast")
     assert "kernel socket drops: simulator" in out and "independent listener:" in out
+    assert "simulator plant: 0 failed model solves\n" in out            # its plant report, merged
     assert (tmp_path / "run" / "summary.json").exists()
 
 

@@ -96,6 +96,11 @@ def run(args: argparse.Namespace) -> int:
     if st:
         print(f"  simulator: {st['sent']} frames sent, {st['dropped']} dropped by fault injection, "
               f"{st['malformed']} malformed received, {st['duration_s']:.1f} s")
+    if "plant_fell_back" in s:       # the simulator's plant report, merged into summary.json (hil.plant_report)
+        print(f"  simulator plant: {s['model_failures']} failed model solves"
+              + (" - FELL BACK: this run's numbers are not all the model's" if s["plant_fell_back"] else ""))
+    elif s.get("plant_report_source") == "missing":
+        print("  simulator plant: no failure report (the simulator did not stop cleanly)")
     print(f"  kernel socket drops: simulator {result.sim_socket_drops}, host {result.host_socket_drops}")
     if heard is not None:
         print(f"  independent listener: {heard} frames")
