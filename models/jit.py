@@ -279,7 +279,7 @@ def compile_main(robots: list[str]) -> int:
     (:mod:`models.jit_warmup`), then write that robot's ready stamp.  One compiler per cache at a time."""
     try:
         os.nice(BACKGROUND_NICE)
-    except OSError:
+    except (OSError, AttributeError):   # AttributeError: no os.nice on this platform
         pass
     key = fingerprint()
     directory = cache_dir()
