@@ -5,11 +5,15 @@ the event stepping side by side in one process.
 
 "old" is ``VSBENCH_SIM_STEPPING=substep``: every device ticked on every 1 ms substep, host and simulator on
 two python-can ``virtual`` buses (a deepcopy per frame); "new" is the default: event stepping on
-``firmware_sim.link``.  Both run the same commit (the codec's bit packing and every other change serve
-both), each example once untimed first (imports, numba caches), then ``--repeat`` rounds in alternating
-order; medians.  Wall time moves with the machine's load, process CPU time much less: both are printed,
-with the load average.  "metrics" is the largest relative difference of any number in summary.json's
-metrics between the two steppings; "signals" says whether signals.csv is byte for byte the same.
+``firmware_sim.link`` (a device ticked only when its tick can act; a DC drive at rest or stalled and an SMA
+driver with a settled current asleep, the substeps they slept through covered in closed form).  Both run
+the same commit (the codec's bit packing, its payload caches and the plant's reuse of an unchanged
+equilibrium serve both), each example once untimed first (imports, numba caches), then ``--repeat`` rounds
+in alternating order; medians.  Wall time moves with the machine's load, process CPU time much less: both
+are printed, with the load average.  "metrics" is the largest relative difference of any number in
+summary.json's metrics between the two steppings (goal: within 1 %); "signals" says whether signals.csv is
+byte for byte the same as the old stepping's; "logs" whether the new stepping's runs gave identical
+signals.csv, events.jsonl and frames.blf (needs ``--repeat`` >= 2: the same seed, the same logs).
 """
 from __future__ import annotations
 
@@ -30,6 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 MODES = ("substep", "event")
+MAIN_JOB = "yang-sma-stiffening"
+LOGS = ("signals.csv", "events.jsonl", "frames.blf")
 
 
 def run_example(path: Path, stepping: str) -> dict:
@@ -45,11 +51,12 @@ def run_example(path: Path, stepping: str) -> dict:
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0
             summary = json.loads(Path(f"{tmp}/run/summary.json").read_text())
             digest = hashlib.sha256(Path(f"{tmp}/run/signals.csv").read_bytes()).hexdigest()
+            logs = tuple(hashlib.sha256(Path(f"{tmp}/run/{name}").read_bytes()).hexdigest() for name in LOGS)
     finally:
         os.environ.pop("VSBENCH_SIM_STEPPING", None)
     if code != 0:
         raise SystemExit(f"{path.name} ({stepping}): exit {code}: {summary['reason']}")
-    return {"wall": wall, "cpu": cpu, "summary": summary, "signals": digest}
+    return {"wall": wall, "cpu": cpu, "summary": summary, "signals": digest, "logs": logs}
 
 
 def numbers(tree, prefix: str = "") -> dict[str, float]:
@@ -66,18 +73,21 @@ def numbers(tree, prefix: str = "") -> dict[str, float]:
     return out
 
 
-def max_relative_difference(a: dict, b: dict) -> float:
-    """Largest |a - b| / max(|b|, 1e-9) over the metrics of two summaries (inf if their keys differ)."""
+def max_relative_difference(a: dict, b: dict) -> tuple[float, str]:
+    """Largest |a - b| / max(|b|, 1e-9) over the metrics of two summaries, and its metric's path (inf if
+    their keys differ)."""
     na, nb = numbers(a.get("metrics", {})), numbers(b.get("metrics", {}))
     if na.keys() != nb.keys():
-        return float("inf")
-    worst = 0.0
+        return float("inf"), "keys differ"
+    worst, where = 0.0, ""
     for k, vb in nb.items():
         va = na[k]
         if va != va and vb != vb:
             continue
-        worst = max(worst, abs(va - vb) / max(abs(vb), 1e-9))
-    return worst
+        d = abs(va - vb) / max(abs(vb), 1e-9)
+        if d > worst:
+            worst, where = d, k
+    return worst, where
 
 
 def main() -> int:
@@ -89,8 +99,8 @@ def main() -> int:
     print(f"machine: {os.cpu_count()} cores, {platform.processor() or platform.machine()}, Python "
           f"{platform.python_version()}; load average at start {os.getloadavg()[0]:.2f}")
     print(f"{'example':30} {'sim s':>6} {'old wall':>9} {'new wall':>9} {'ratio':>6} {'old cpu':>8} {'new cpu':>8} "
-          f"{'ratio':>6} {'x real':>7} {'metrics':>8} signals")
-    ratios = {}
+          f"{'ratio':>6} {'x real':>7} {'metrics':>8} signals logs")
+    ratios, diffs, worst_at = {}, {}, {}
     for path in examples:
         run_example(path, "event")                           # untimed: imports, numba caches, DBC
         runs: dict[str, list] = {m: [] for m in MODES}
@@ -99,18 +109,28 @@ def main() -> int:
                 runs[mode].append(run_example(path, mode))
         med = {m: {k: statistics.median(x[k] for x in runs[m]) for k in ("wall", "cpu")} for m in MODES}
         old, new = runs["substep"][0], runs["event"][0]
-        diff = max_relative_difference(new["summary"], old["summary"])
+        diff, worst_at[path.stem] = max_relative_difference(new["summary"], old["summary"])
+        diffs[path.stem] = diff
         same = all(x["signals"] == old["signals"] for m in MODES for x in runs[m])
+        logs = ("-" if a.repeat < 2 else
+                "same" if all(x["logs"] == new["logs"] for x in runs["event"]) else "DIFFERENT")
         sim_s = new["summary"]["duration_s"]
         ratios[path.stem] = (med["substep"]["wall"] / med["event"]["wall"], med["substep"]["cpu"] / med["event"]["cpu"])
         print(f"{path.stem:30} {sim_s:6.1f} {med['substep']['wall']:9.2f} {med['event']['wall']:9.2f} "
               f"{ratios[path.stem][0]:6.2f} {med['substep']['cpu']:8.2f} {med['event']['cpu']:8.2f} "
               f"{ratios[path.stem][1]:6.2f} {sim_s / med['event']['wall']:7.1f} {diff:8.1e} "
-              f"{'same' if same else 'DIFFERENT'}", flush=True)
+              f"{'same' if same else 'DIFFERENT':9} {logs}", flush=True)
     print(f"load average at end {os.getloadavg()[0]:.2f}")
     if ratios:
         wall, cpu = [r[0] for r in ratios.values()], [r[1] for r in ratios.values()]
         print(f"ratio old / new: wall {min(wall):.2f}-{max(wall):.2f}, CPU {min(cpu):.2f}-{max(cpu):.2f}")
+        for name, d in diffs.items():
+            print(f"metrics {name}: largest relative difference {d:.1e}"
+                  + (f" ({worst_at[name]})" if d else "") + (" within 1 %" if d <= 0.01 else " OUTSIDE 1 %"))
+    if MAIN_JOB in ratios:
+        w, c = ratios[MAIN_JOB]
+        print(f"main job {MAIN_JOB}: wall old / new {w:.2f}, CPU old / new {c:.2f} "
+              f"(goal >= 5: {'met' if min(w, c) >= 5 else 'NOT met'})")
     return 0
 
 
