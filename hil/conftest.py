@@ -6,12 +6,17 @@ simulator's ``vsbench sim``, the runner's ``vsbench run``, a bench file) fails n
 """
 from __future__ import annotations
 
+import os
 import uuid
 
 import pytest
 
 from hil.harness import BENCHES, LinkUnavailable, module_available, open_link
 from hil.listener import Listener
+
+# The simulators these tests start compile the models' kernels before their first heartbeat (as tests/conftest.py
+# has it for the rest of the suite): no interpreted plant, no background compiler while timing is measured.
+os.environ.setdefault("VSBENCH_JIT", "numba")
 
 
 @pytest.hookimpl(wrapper=True)
