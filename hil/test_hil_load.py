@@ -104,17 +104,7 @@ def hil(sequence: Path, bench: Path, interface: str, tmp: Path, timeout_s: float
     return run
 
 
-@pytest.fixture
-def compiled_kernels(monkeypatch):
-    """The simulator process solves with the compiled kernels from its first heartbeat.  Without this,
-    ``vsbench sim`` on a stale ``models.jit`` stamp starts interpreted and switches to compiled code in the
-    middle of the run, importing numba on the way.  On a loaded machine that can stall it past a device
-    heartbeat.  The embedded reference run before it fills numba's cache, so loading it stays well inside
-    the ready timeout."""
-    monkeypatch.setenv("VSBENCH_JIT", "numba")
-
-
-def test_hil_stiffness_under_a_tip_load_agrees_with_the_embedded_run(tmp_path, compiled_kernels):
+def test_hil_stiffness_under_a_tip_load_agrees_with_the_embedded_run(tmp_path):
     need_simulator()
     need_runner()
     bench = need_bench("pam-manipulator-canopen")
@@ -142,8 +132,8 @@ def test_hil_stiffness_under_a_tip_load_agrees_with_the_embedded_run(tmp_path, c
         ("pam-cocontraction", "pam-manipulator", "pam-manipulator-canopen"),
     ],
 )
-def test_full_example_in_hil_on_both_benches_matches_the_native_embedded_run(tmp_path, compiled_kernels, interface,
-                                                                             example, native, canopen):
+def test_full_example_in_hil_on_both_benches_matches_the_native_embedded_run(tmp_path, interface, example, native,
+                                                                             canopen):
     need_simulator()
     need_runner()
     if interface == "socketcan":
