@@ -4,11 +4,11 @@ Every kernel of ``models/`` is decorated with :func:`kernel` instead of ``numba.
 default mode (``numba``) that *is* ``njit(cache=True)``: the first call compiles (or loads numba's on-disk
 cache) and every later call is machine code, as campaigns, benchmarks and the test suite need.
 
-A short-lived command on a fresh install would spend 7-30 s compiling before its first result, so the first-use
+A short-lived command on a fresh install would spend 7-34 s compiling before its first result, so the first-use
 commands (``vsbench solve``, ``vsbench sim``) call :func:`first_use` before they import a model:
 
 - the robot's kernels are cached (a *ready stamp* written by the background compiler, below, and keyed on the
-  Python and numba versions and the size and mtime of every file under ``models/``): compiled mode, as today;
+  Python version, numba's install and the size and mtime of every file under ``models/``): compiled mode, as today;
 - otherwise: *python* mode - the kernels stay the plain functions (numba is not even imported) - and a detached
   low-priority process compiles every robot's kernels into numba's cache (this robot first) and writes one
   ready stamp per robot.  A long-running process (the simulator) watches for its robot's stamp and then
