@@ -33,6 +33,9 @@ def child_env() -> dict:
     env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env.setdefault("PYTHONUNBUFFERED", "1")
     env.setdefault("MPLBACKEND", "Agg")
+    # a simulator started here is timed (HIL scenarios, benchmarks): its plant compiles before the first heartbeat
+    # instead of solving interpreted while models.jit's background compiler runs (VSBENCH_JIT=auto overrides)
+    env.setdefault("VSBENCH_JIT", "numba")
     return env
 
 
