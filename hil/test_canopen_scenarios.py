@@ -1,15 +1,14 @@
 """HIL scenarios on the CANopen bench (six CiA 402 drives in csp, one CiA 401 module): `vsbench run` against
 `vsbench sim`, real processes in real time over udp_multicast, witnessed by the independent listener.
 
-In CI: SIGKILL of the host -> every drive's heartbeat consumer (0x1016, the host's 0x77F heartbeat) fires
-within twice its consumer time: EMCY 0x8130 from each drive, seen by the listener.  Opt-in
-(``VSBENCH_HIL_CANOPEN=1``, about a minute): 5 % frame loss (SDOs retried, the run completes or aborts
-safely) and a following-error fault aborting the run with the fault named in events.jsonl.  The same
-behaviours are shown in CI on the simulated clock by tests/canopen (scripted peer and embedded runs).
+SIGKILL of the host -> every drive's heartbeat consumer (0x1016, the host's 0x77F heartbeat) fires within
+twice its consumer time: EMCY 0x8130 from each drive, seen by the listener; 5 % frame loss (SDOs retried,
+the run completes or aborts safely); a following-error fault aborting the run with the fault named in
+events.jsonl (about 18 s for the three on an idle machine).  The same behaviours are shown on the simulated
+clock by tests/canopen (scripted peer and embedded runs).
 """
 from __future__ import annotations
 
-import os
 import struct
 
 import pytest
@@ -19,8 +18,6 @@ from hil.scenario import SEQUENCES, run_scenario
 from protocol.bench_file import load_bench
 
 pytestmark = pytest.mark.realtime   # wall clock, processes or real sockets: run serially (see pyproject)
-OPT_IN = pytest.mark.skipif(os.environ.get("VSBENCH_HIL_CANOPEN") != "1",
-                            reason="set VSBENCH_HIL_CANOPEN=1 for the longer CANopen HIL scenarios")
 HOST_CIA301_HEARTBEAT = 0x77F
 EMCY_HEARTBEAT = 0x8130
 SW_QUICK_STOP_MASK, SW_OPERATION_ENABLED = 0x6F, 0x27
@@ -87,7 +84,6 @@ def test_host_sigkill_every_drive_reacts_within_twice_its_heartbeat_consumer_tim
                                    f"(limit {1e3 * limit:.0f} ms)"
 
 
-@OPT_IN
 def test_five_percent_frame_loss_sdos_retried_and_the_run_completes_or_aborts_safely(udp_link, tmp_path):
     bench = ready()
     run = run_scenario(SEQUENCES / "yang-sma-hold.toml", bench, udp_link, tmp_path, faults={"drop_rate": 0.05},
@@ -101,7 +97,6 @@ def test_five_percent_frame_loss_sdos_retried_and_the_run_completes_or_aborts_sa
             assert run.summary["devices_after_stop"], run.describe()
 
 
-@OPT_IN
 def test_following_error_emcy_aborts_the_run_with_the_fault_named(udp_link, tmp_path):
     bench = ready()
     rod = drives(bench)[0]
