@@ -226,5 +226,5 @@ class Codec:
 
 @lru_cache(maxsize=2)
 def get_codec(dbc_path: str | Path = DBC_PATH) -> Codec:
-    """The process-wide codec (the DBC: 0.85 s to parse, 0.2 s from the store of :mod:`protocol.dbc_file`)."""
+    """The process-wide codec (its DBC built from the layout, or parsed into a store: :mod:`protocol.dbc_file`)."""
     return Codec(dbc_path)

@@ -1,4 +1,5 @@
-"""The parsed-DBC store: the same database as a fresh parse, a changed file parsed afresh, and off when asked."""
+"""The parsed-DBC store (for a DBC that is not the generated one): the same database as a fresh parse, a changed file
+parsed afresh, and off when asked."""
 from __future__ import annotations
 
 import os
@@ -12,7 +13,7 @@ from protocol.spec import DBC_PATH
 def test_the_store_gives_the_parsed_database_and_a_changed_file_is_parsed_afresh(tmp_path, monkeypatch):
     monkeypatch.setenv("VSBENCH_CACHE_DIR", str(tmp_path / "store"))
     dbc = tmp_path / "bench.dbc"
-    text = DBC_PATH.read_text()
+    text = DBC_PATH.read_text().replace(" HOST_NMT:", " HOST_NMT_EDITED:", 1)   # not the layout's: parsed
     dbc.write_text(text)
     fresh = cantools.database.load_file(str(dbc))
     first, again = load_dbc(dbc), load_dbc(dbc)
