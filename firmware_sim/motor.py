@@ -231,8 +231,8 @@ class DcMotorFirmware(_MotorBase):
 
     def physics_wake(self, t: float) -> float:
         """``inf`` once disabled and at rest (physics would only write the same zeros again), or at a fixed
-        point of the cascade: the last substep left every state variable as it was, and its inputs (mode,
-        target, load, saturation) are still the same, so every further substep would do the same.  A drive
+        point of the cascade: the last substep left every state variable as it was, and its inputs (command,
+        load, saturation, limits, model) are still the same, so every further substep would do the same.  A drive
         holding its position against a load the self-locking screw carries is such a point but for its PI
         integrator, which winds up by a constant amount per substep while the carriage stays stalled: it
         sleeps too, up to the horizon within which the wind-up cannot free the carriage, and the skipped
@@ -248,9 +248,12 @@ class DcMotorFirmware(_MotorBase):
         return t
 
     def _physics_inputs(self) -> tuple:
-        """What the cascade reads besides its own state and the configuration (which changes only by a
-        frame, after which the device is ticked anyway)."""
-        return (self.mode, self.stopping, self.target, self._external_force_n, self.saturation_limit)
+        """What the cascade reads besides its own state: command, load, saturation, the configured limits and
+        the model (a CiA 402 drive sets the latter two from its object dictionary)."""
+        c = self.config
+        return (self.mode, self.stopping, self.target, self._external_force_n, self.saturation_limit,
+                c["max_current"], c["max_velocity"], c["position_min"], c["position_max"], c["max_following_error"],
+                self.model)
 
     def measured_position(self) -> float:
         q = self.model.lead_m_per_rev / self.model.encoder_counts_per_rev
@@ -283,7 +286,7 @@ class DcMotorFirmware(_MotorBase):
         mode = self.mode
         omega = self.omega
         x = self.x
-        inputs = (mode, self.stopping, self.target, self._external_force_n, self.saturation_limit)
+        inputs = self._physics_inputs()
         i_before, integral_before = self.i, self.integral
         before = (self.profile, self.profile_v, self.v, self.at_limit, self.saturated, self.following_error)
         self.at_limit = False
