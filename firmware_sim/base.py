@@ -32,7 +32,7 @@ from protocol.spec import DeviceSpec
 
 BOOT_TIME_S = 0.05          # assumed: firmware start-up time before PREOP (typical small MCU with CAN init)
 MALFORMED_EMCY_INTERVAL_S = 0.1   # at most one MALFORMED_FRAME EMCY per interval (rx_errors counts all)
-PAYLOAD_CACHE_SIZE = 4096        # payloads kept per device and kind, by their values
+PAYLOAD_CACHE_SIZE = 512         # payloads kept per device and kind, by their values (a heartbeat has 256)
 
 
 class Firmware:

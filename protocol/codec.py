@@ -50,7 +50,7 @@ class _MessageInfo:
     packer: MessagePacker | None = None   # cantools' bit packing without its overhead (None: cantools)
 
 
-DECODED_CACHE_SIZE = 65536   # payloads whose decoded values are kept (a bench repeats most of its payloads)
+DECODED_CACHE_SIZE = 16384   # payloads whose decoded values are kept (a bench repeats most of them); ~10 MB at most
 
 
 class Codec:
