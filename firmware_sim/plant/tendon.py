@@ -7,8 +7,8 @@ kinetostatics, preset ``twin-pivot-one-section`` for the three-motor bench) -- g
 the tendon path displacements delta(T) (m, drawn in positive) for the tensions T.  Each tendon is a
 spring of stiffness k (tendon + load-cell compliance) stretched by the carriage travel x minus delta:
 T = k max(0, x - slack - delta(T)), closed by a few quasi-Newton steps per update from the previous
-update's tensions (Jacobian: constant-curvature estimate for paper 002, a finite difference of the
-model at the straight state for paper 003).  Shapes and markers are in the model's base frame.
+update's tensions (Jacobian: constant-curvature estimate for paper 002, the joints' linear compliance at the
+straight state for paper 003, ``straight_compliance``).  Shapes and markers are in the model's base frame.
 
 Stand-in (``solver = "standin"``, kept for device tests and as a fast fallback): one constant-curvature
 segment under the tendons' tip moment, exact for an unloaded Kirchhoff rod with tendons terminated at
@@ -184,6 +184,24 @@ class TendonPlant(Plant):
             self.tracker.markers_true[0] = sol.tip_position
 
 
+def straight_compliance(robot) -> np.ndarray:
+    """(cables, cables) d(cable displacement drawn in)/d(tension), m/N, of a twin-pivot robot linearised at the
+    straight state: each compliant joint j (axis a_j in the disc plane, rod L_j / EI_j) turns by
+    beta_j = L_j / EI_j sum_c m_jc T_c under the cables that pass it, with the moment arm m_jc = (p_c x z) . a_j of
+    hole p_c, and draws cable c in by m_jc beta_j; so J = sum_j L_j / EI_j m_j m_j^T.  No gravity, friction or
+    cable-hole angles: the coupling's Newton matrix only, not its equilibrium.  Within about 10 % of a 1 N finite
+    difference of the full model at the straight state for the bench's preset, which costs four model solves
+    (0.6-1.4 s before the first heartbeat while the kernels run interpreted, at load 1-5 on the 2-core machine)."""
+    from models.twin_pivot.solver import assemble
+
+    a = assemble(robot)
+    holes = np.asarray(a.holes, float)                              # (cables, 2): x, y in the disc frame
+    arms = holes[None, :, 1] * a.axis[:, None, 0] - holes[None, :, 0] * a.axis[:, None, 1]   # (joints, cables)
+    passes = np.arange(robot.joints)[:, None] < np.asarray(a.end_disc)[None, :]              # cable c spans joint j
+    arms = np.where(passes, arms, 0.0)
+    return (arms * (a.L / a.EI)[:, None]).T @ arms
+
+
 class TwinPivotPlant(TendonPlant):
     """Paper 003 (body missing): cables ``cable:I``, sensors ``cabletension:I``.  Model: ``models.twin_pivot``
     (preset ``twin-pivot-one-section``: one 2-DOF section for the bench's three cable motors), sensor
@@ -213,17 +231,7 @@ class TwinPivotPlant(TendonPlant):
                                      f"{self._robot.cables} cables ({self._robot.sections} sections x "
                                      f"{self._robot.cables_per_section})")
         self._last = None
-        # quasi-Newton Jacobian d(delta)/dT: finite difference of the model at the straight state (1 N steps)
-        zero = np.zeros(3)
-        _, d0 = self._twin_solve(np.full(self.count, 0.5), zero, None)
-        J = np.zeros((self.count, self.count))
-        for j in range(self.count):
-            T = np.full(self.count, 0.5)
-            T[j] += 1.0
-            _, dj = self._twin_solve(T, zero, None)
-            J[:, j] = dj - d0
-        self._J = J
-        self._last = None
+        self._J = straight_compliance(self._robot)     # quasi-Newton Jacobian d(delta)/dT, no model solve
 
     def _twin_solve(self, tensions, tip_force, previous):
         from models.twin_pivot import InputError, TwinPivotInputs, solve
