@@ -7,8 +7,9 @@ kinetostatics, preset ``twin-pivot-one-section`` for the three-motor bench) -- g
 the tendon path displacements delta(T) (m, drawn in positive) for the tensions T.  Each tendon is a
 spring of stiffness k (tendon + load-cell compliance) stretched by the carriage travel x minus delta:
 T = k max(0, x - slack - delta(T)), closed by a few quasi-Newton steps per update from the previous
-update's tensions (Jacobian: constant-curvature estimate for paper 002, the joints' linear compliance at the
-straight state for paper 003, ``straight_compliance``).  Shapes and markers are in the model's base frame.
+update's tensions (Jacobian: constant-curvature estimate for paper 002; paper 003: the joints' linear compliance at
+the straight state, ``straight_compliance``, for the boot-up update, then a finite difference of the model
+there).  Shapes and markers are in the model's base frame.
 
 Stand-in (``solver = "standin"``, kept for device tests and as a fast fallback): one constant-curvature
 segment under the tendons' tip moment, exact for an unloaded Kirchhoff rod with tendons terminated at
@@ -189,9 +190,10 @@ def straight_compliance(robot) -> np.ndarray:
     straight state: each compliant joint j (axis a_j in the disc plane, rod L_j / EI_j) turns by
     beta_j = L_j / EI_j sum_c m_jc T_c under the cables that pass it, with the moment arm m_jc = (p_c x z) . a_j of
     hole p_c, and draws cable c in by m_jc beta_j; so J = sum_j L_j / EI_j m_j m_j^T.  No gravity, friction or
-    cable-hole angles: the coupling's Newton matrix only, not its equilibrium.  Within about 10 % of a 1 N finite
-    difference of the full model at the straight state for the bench's preset, which costs four model solves
-    (0.6-1.4 s before the first heartbeat while the kernels run interpreted, at load 1-5 on the 2-core machine)."""
+    cable-hole angles: the coupling's Newton matrix only, not its equilibrium.  Within about 10 % of the 1 N finite
+    difference of the full model at the straight state for the bench's preset (``TwinPivotPlant.model_jacobian``),
+    which costs four model solves: 0.6-1.4 s at load 1-5 on the 2-core machine while the kernels run interpreted,
+    so the boot-up update uses this estimate and the finite difference waits for the next update."""
     from models.twin_pivot.solver import assemble
 
     a = assemble(robot)
@@ -231,7 +233,25 @@ class TwinPivotPlant(TendonPlant):
                                      f"{self._robot.cables} cables ({self._robot.sections} sections x "
                                      f"{self._robot.cables_per_section})")
         self._last = None
-        self._J = straight_compliance(self._robot)     # quasi-Newton Jacobian d(delta)/dT, no model solve
+        # quasi-Newton Jacobian d(delta)/dT: the joints' linear compliance for the first update (the boot-up
+        # equilibrium, before the heartbeats), then a finite difference of the model (model_jacobian)
+        self._J = straight_compliance(self._robot)
+        self._model_jacobian = False
+
+    def model_jacobian(self) -> np.ndarray | None:
+        """d(delta)/dT: finite difference of the model at the straight state (1 N steps, four solves); None if
+        a solve failed."""
+        zero = np.zeros(3)
+        _, d0 = self._twin_solve(np.full(self.count, 0.5), zero, None)
+        J = np.zeros((self.count, self.count))
+        for j in range(self.count):
+            T = np.full(self.count, 0.5)
+            T[j] += 1.0
+            _, dj = self._twin_solve(T, zero, None)
+            if d0 is None or dj is None:
+                return None
+            J[:, j] = dj - d0
+        return J
 
     def _twin_solve(self, tensions, tip_force, previous):
         from models.twin_pivot import InputError, TwinPivotInputs, solve
@@ -258,6 +278,11 @@ class TwinPivotPlant(TendonPlant):
         return sol, delta
 
     def _solve_model(self, inputs, tip_force, guess):
+        if self._last is not None and not self._model_jacobian:     # the first update after the boot-up one
+            J = self.model_jacobian()
+            self._model_jacobian = True                              # tried once: a failure keeps the estimate
+            if J is not None and np.all(np.isfinite(J)):
+                self._J = J
         sol = super()._solve_model(inputs, tip_force, guess)
         if sol is not None and sol.converged and sol.message.startswith(self.model_name):
             self._last = sol          # the previous quasi-static state of the adaptive friction criterion
