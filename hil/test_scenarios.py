@@ -367,7 +367,9 @@ def test_sma_over_temperature_latches_current_off_and_the_run_aborts(udp_link, l
             assert after and all(r.signals["current"] == 0.0 for r in after), (
                 f"{d.name}: current after over-temperature"
             )
-        assert mine[0].signals["value"] > limit_c
+        # every driver that latched reports a temperature above its limit; a driver the host switched off
+        # (after the first driver's EMCY) before it reached the limit latches nothing, which is a safe outcome
+        assert all(r.signals["value"] > limit_c for r in emcy), [r.signals["value"] for r in emcy]
 
 
 # -- the host dies -------------------------------------------------------------------------------
