@@ -51,8 +51,7 @@ def _cross(a, b, out):
 
 
 @kernel
-# noqa reason (C901): numba kernel: flat per-joint arithmetic, kept in one function for speed
-def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,  # noqa: C901
+def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
              rho_cable, m_lock, g, F_ext, C_ext, with_cables,
              res, P, R, E, span_len, span_unit, T, normal, angle, scratch):
     """Joint residuals ``res`` (n,), N m, plus the chain (P, R, E) and cable state (per span).
@@ -60,6 +59,24 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
     holes (nc, 2): hole (x, y) in every disc frame; end_disc (nc,): termination disc of each cable;
     sdir (n+1, nc): friction direction at each disc (+1 cable drawn proximally, -1 paid out, 0 stick);
     fric_mask (n+1,): 1 where a disc has friction.  Spans are indexed by their proximal disc.
+    """
+    residual_from(0, beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
+                  rho_cable, m_lock, g, F_ext, C_ext, with_cables,
+                  res, P, R, E, span_len, span_unit, T, normal, angle, scratch)
+
+
+@kernel
+# noqa reason (C901): numba kernel: flat per-joint arithmetic, kept in one function for speed
+def residual_from(start, beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1,  # noqa: C901
+                  fric_mask, sdir, rho_cable, m_lock, g, F_ext, C_ext, with_cables,
+                  res, P, R, E, span_len, span_unit, T, normal, angle, scratch):
+    """``residual`` when only ``beta[start:]`` differ from the state the work arrays hold.
+
+    Joint ``start`` moves disc ``start + 1`` and everything distal to it, so the chain of joints
+    ``< start``, the spans ``< start``, the tensions at discs ``< start`` and the loads on bodies ``< start``
+    are kept as they are (the same numbers a full evaluation would give, bit for bit); everything from there
+    on, and the backward recursion over all joints, is recomputed in the same order as a full evaluation.
+    ``start = 0`` is the full evaluation.
     """
     n = beta.shape[0]
     nc = holes.shape[0]
@@ -73,13 +90,13 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
     dCw = scratch[3]
     fb = scratch[4]
     mb = scratch[5]
-    for i in range(n + 1):
+    for i in range(start, n + 1):
         for q in range(3):
             fb[i, q] = 0.0
             mb[i, q] = 0.0
     Rl = np.empty((3, 3))
     loc = np.empty(3)
-    for j in range(n):
+    for j in range(start, n):
         b = beta[j]
         ux, uy = axis[j, 0], axis[j, 1]
         bx, by = uy, -ux  # bending direction u x z
@@ -123,11 +140,11 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
     tmp = np.empty(3)
     arm = np.empty(3)
     force = np.empty(3)
-    for bdy in range(1, n + 1):
+    for bdy in range(max(1, start), n + 1):
         for i in range(3):
             fb[bdy, i] += m_disc[bdy] * g[i] + F_ext[bdy, i]
             mb[bdy, i] += C_ext[bdy, i]
-    for j in range(1, n):  # rod j hangs on its proximal disc j (the base carries rod 0)
+    for j in range(max(1, start), n):  # rod j hangs on its proximal disc j (the base carries rod 0)
         for i in range(3):
             force[i] = m_rod[j] * g[i]
             arm[i] = C[j, i] - P[j, i]
@@ -137,10 +154,11 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
             mb[j, i] += tmp[i]
     A = np.empty(3)
     B = np.empty(3)
+    first_span = max(0, start - 1)  # span start-1 ends on body start: its (unchanged) loads are added again
     for cab in range(nc):
         hx, hy = holes[cab, 0], holes[cab, 1]
         last = end_disc[cab]
-        for sp in range(last):
+        for sp in range(first_span, last):
             for i in range(3):
                 A[i] = P[sp, i] + R[sp, i, 0] * hx + R[sp, i, 1] * hy + R[sp, i, 2] * h[sp] / 2.0
                 B[i] = P[sp + 1, i] + R[sp + 1, i, 0] * hx + R[sp + 1, i, 1] * hy - R[sp + 1, i, 2] * h[sp + 1] / 2.0
@@ -153,7 +171,7 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
             for i in range(3):
                 force[i] = w * g[i]
             for bdy, pt in ((sp, A), (sp + 1, B)):
-                if bdy == 0:
+                if bdy == 0 or bdy < start:
                     continue
                 for i in range(3):
                     arm[i] = pt[i] - P[bdy, i]
@@ -162,16 +180,17 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
                     fb[bdy, i] += force[i]
                     mb[bdy, i] += tmp[i]
         # locking device at the termination hole
-        for i in range(3):
-            force[i] = m_lock[cab] * g[i]
-            arm[i] = R[last, i, 0] * hx + R[last, i, 1] * hy
-        _cross(arm, force, tmp)
-        for i in range(3):
-            fb[last, i] += force[i]
-            mb[last, i] += tmp[i]
+        if last >= start:
+            for i in range(3):
+                force[i] = m_lock[cab] * g[i]
+                arm[i] = R[last, i, 0] * hx + R[last, i, 1] * hy
+            _cross(arm, force, tmp)
+            for i in range(3):
+                fb[last, i] += force[i]
+                mb[last, i] += tmp[i]
         # tension propagation from the sensor (span 0) to the termination disc
         T[0, cab] = F_sc[cab] if with_cables else 0.0
-        for d in range(1, last):
+        for d in range(max(1, start), last):
             uin = span_unit[d - 1, cab]
             uout = span_unit[d, cab]
             cs = uin[0] * uout[0] + uin[1] * uout[1] + uin[2] * uout[2]
@@ -199,12 +218,12 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
             normal[d, cab] = nrm
             T[d, cab] = Tout
         # cable forces on the discs: span sp pulls disc sp distally at A and disc sp+1 proximally at B
-        for sp in range(last):
+        for sp in range(first_span, last):
             for i in range(3):
                 A[i] = R[sp, i, 0] * hx + R[sp, i, 1] * hy + R[sp, i, 2] * h[sp] / 2.0
                 B[i] = R[sp + 1, i, 0] * hx + R[sp + 1, i, 1] * hy - R[sp + 1, i, 2] * h[sp + 1] / 2.0
                 force[i] = T[sp, cab] * span_unit[sp, cab, i]
-            if sp > 0:
+            if sp > 0 and sp >= start:
                 _cross(A, force, tmp)
                 for i in range(3):
                     fb[sp, i] += force[i]
@@ -240,76 +259,24 @@ def residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu
 def jacobian(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
              rho_cable, m_lock, g, F_ext, C_ext, with_cables, res0, Jout, step,
              P, R, E, span_len, span_unit, T, normal, angle, scratch):
-    """Forward-difference Jacobian of ``residual`` (friction directions held fixed)."""
+    """Forward-difference Jacobian of ``residual`` (friction directions held fixed).
+
+    The work arrays must hold the state of ``residual(beta)`` (``res0``), as after that call.  Column k
+    perturbs joint k only, so it re-evaluates from joint k on (``residual_from``); the columns run distal
+    to proximal, so the part a column keeps was never overwritten by an earlier column.  The result is the
+    same, bit for bit, as full evaluations; the work arrays are left at ``beta``'s state.
+    """
     n = beta.shape[0]
     r1 = np.empty(n)
-    for k in range(n):
+    for k in range(n - 1, -1, -1):
         bk = beta[k]
         beta[k] = bk + step
-        residual(
-            beta,
-            axis,
-            L,
-            EI,
-            h,
-            m_disc,
-            m_rod,
-            holes,
-            end_disc,
-            F_sc,
-            mu0,
-            mu1,
-            fric_mask,
-            sdir,
-            rho_cable,
-            m_lock,
-            g,
-            F_ext,
-            C_ext,
-            with_cables,
-            r1,
-            P,
-            R,
-            E,
-            span_len,
-            span_unit,
-            T,
-            normal,
-            angle,
-            scratch,
-        )
+        residual_from(k, beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
+                      rho_cable, m_lock, g, F_ext, C_ext, with_cables,
+                      r1, P, R, E, span_len, span_unit, T, normal, angle, scratch)
         beta[k] = bk
         for i in range(n):
             Jout[i, k] = (r1[i] - res0[i]) / step
-    residual(
-        beta,
-        axis,
-        L,
-        EI,
-        h,
-        m_disc,
-        m_rod,
-        holes,
-        end_disc,
-        F_sc,
-        mu0,
-        mu1,
-        fric_mask,
-        sdir,
-        rho_cable,
-        m_lock,
-        g,
-        F_ext,
-        C_ext,
-        with_cables,
-        r1,
-        P,
-        R,
-        E,
-        span_len,
-        span_unit,
-        T,
-        normal,
-        angle,
-        scratch,
-    )
+    residual(beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F_sc, mu0, mu1, fric_mask, sdir,
+             rho_cable, m_lock, g, F_ext, C_ext, with_cables,
+             r1, P, R, E, span_len, span_unit, T, normal, angle, scratch)
