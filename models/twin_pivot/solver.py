@@ -153,18 +153,30 @@ def check_tensions(robot: TwinPivotRobot, tensions) -> np.ndarray:
     return t
 
 
+def _holds(w: dict, pb: _Problem, b: np.ndarray) -> bool:
+    """True if the work arrays hold the state of ``residual`` for this problem, these angles and friction levels
+    (the last evaluation was exactly this one: evaluating again would write the same numbers)."""
+    last = w.get("last")
+    return (last is not None and last[0] is pb and np.array_equal(last[1], b) and np.array_equal(last[2], pb.sdir))
+
+
 def _evaluate(pb: _Problem, beta: np.ndarray, with_jacobian: bool):
     a, w = pb.asm, pb.asm.work
     b = np.ascontiguousarray(beta, dtype=float).copy()
     args = (a.axis, a.L, a.EI, a.h, a.m_disc, a.m_rod, a.holes, a.end_disc, pb.F_sc, pb.mu0, pb.mu1, a.fric_mask,
             pb.sdir, pb.rho, a.m_lock, pb.g, pb.F_ext, pb.C_ext, True)
-    kernels.residual(b, *args, w["res"], w["P"], w["R"], w["E"], w["span_len"], w["span_unit"], w["T"], w["normal"],
-                     w["angle"], w["scratch"])
+    if not _holds(w, pb, b):
+        w["last"] = None
+        kernels.residual(b, *args, w["res"], w["P"], w["R"], w["E"], w["span_len"], w["span_unit"], w["T"],
+                         w["normal"], w["angle"], w["scratch"])
+        w["last"] = (pb, b.copy(), pb.sdir.copy())
     if with_jacobian:
         res0 = w["res"].copy()
+        held, w["last"] = w["last"], None   # the columns overwrite the work arrays until the kernel restores them
         kernels.jacobian(b, *args, res0, w["J"], 1e-7, w["P"], w["R"], w["E"], w["span_len"], w["span_unit"], w["T"],
                          w["normal"], w["angle"], w["scratch"])
         w["res"][:] = res0
+        w["last"] = held
     return w["res"], w["J"]
 
 
