@@ -232,26 +232,35 @@ def residual_from(start, beta, axis, L, EI, h, m_disc, m_rod, holes, end_disc, F
             for i in range(3):
                 fb[sp + 1, i] -= force[i]
                 mb[sp + 1, i] -= tmp[i]
-    # backward recursion: resultant of bodies >= b about P_b, then about the CC end of joint b-1
-    Fs = np.zeros(3)
-    Ms = np.zeros(3)
+    # backward recursion: resultant (fx, fy, fz), (mx, my, mz) of bodies >= b about P_b, then about the CC end
+    # of joint b-1 (scalars: the same products and sums as _cross, without array traffic)
+    fx = fy = fz = 0.0
+    mx = my = mz = 0.0
     for bdy in range(n, 0, -1):
         if bdy < n:
-            for i in range(3):
-                arm[i] = P[bdy + 1, i] - P[bdy, i]
-            _cross(arm, Fs, tmp)
-            for i in range(3):
-                Ms[i] += tmp[i]
-        for i in range(3):
-            Ms[i] += mb[bdy, i]
-            Fs[i] += fb[bdy, i]
+            ax = P[bdy + 1, 0] - P[bdy, 0]
+            ay = P[bdy + 1, 1] - P[bdy, 1]
+            az = P[bdy + 1, 2] - P[bdy, 2]
+            mx += ay * fz - az * fy
+            my += az * fx - ax * fz
+            mz += ax * fy - ay * fx
+        mx += mb[bdy, 0]
+        my += mb[bdy, 1]
+        mz += mb[bdy, 2]
+        fx += fb[bdy, 0]
+        fy += fb[bdy, 1]
+        fz += fb[bdy, 2]
         j = bdy - 1
-        for i in range(3):
-            arm[i] = P[bdy, i] - E[j, i]
-        _cross(arm, Fs, tmp)
+        ax = P[bdy, 0] - E[j, 0]
+        ay = P[bdy, 1] - E[j, 1]
+        az = P[bdy, 2] - E[j, 2]
+        tx = ay * fz - az * fy
+        ty = az * fx - ax * fz
+        tz = ax * fy - ay * fx
         q = 0.0
-        for i in range(3):
-            q += dPw[j, i] * Fs[i] + uw[j, i] * (Ms[i] + tmp[i]) + m_rod[j] * g[i] * dCw[j, i]
+        q += dPw[j, 0] * fx + uw[j, 0] * (mx + tx) + m_rod[j] * g[0] * dCw[j, 0]
+        q += dPw[j, 1] * fy + uw[j, 1] * (my + ty) + m_rod[j] * g[1] * dCw[j, 1]
+        q += dPw[j, 2] * fz + uw[j, 2] * (mz + tz) + m_rod[j] * g[2] * dCw[j, 2]
         res[j] = EI[j] / L[j] * beta[j] - q
 
 
