@@ -77,3 +77,35 @@ def test_residual_from_a_joint_on_equals_a_full_evaluation(start):
     assert np.array_equal(res, expected)
     for key in ("P", "R", "span_len", "T", "normal"):
         assert np.array_equal(w[key], full[key]), key
+
+
+def test_a_repeated_evaluation_is_skipped_only_for_the_same_problem_angles_and_friction_levels():
+    from models.twin_pivot.solver import _evaluate, _Problem
+
+    robot = preset("twin-pivot-one-section")
+    asm = assemble(robot)
+    n, nc = robot.joints, robot.cables
+
+    def problem(tensions):
+        return _Problem(asm, np.asarray(tensions, float), np.array([0.0, 9.81, 0.0]), np.zeros((n + 1, 3)),
+                        np.zeros((n + 1, 3)), np.ones((n + 1, nc)), robot.friction_mu0, robot.friction_mu1_per_rad,
+                        robot.cable_linear_density_kg_m)
+
+    def fresh(pb, beta):
+        """The same evaluation from clean work arrays (the skip bypassed)."""
+        asm.work["last"] = None
+        return _evaluate(pb, beta, False)[0].copy(), asm.work["T"].copy()
+
+    beta = np.linspace(0.0, 0.05, n)
+    pb, other = problem([2.0, 0.5, 0.5]), problem([0.5, 2.0, 0.5])
+    _evaluate(pb, beta, True)
+    pb.sdir[3:9, 0] = -0.4                      # friction levels changed in place (as the stick solve does)
+    res, T = _evaluate(pb, beta, False)[0].copy(), asm.work["T"].copy()
+    assert np.array_equal(res, fresh(pb, beta)[0]) and np.array_equal(T, fresh(pb, beta)[1])
+    other.sdir = pb.sdir.copy()
+    fresh(other, beta)                          # another problem overwrote the work arrays
+    assert np.array_equal(_evaluate(pb, beta, False)[0].copy(), fresh(pb, beta)[0])
+    _evaluate(pb, beta, False)
+    nudged = beta.copy()
+    nudged[-1] += 1e-9
+    assert np.array_equal(_evaluate(pb, nudged, False)[0].copy(), fresh(pb, nudged)[0])
