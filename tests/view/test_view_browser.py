@@ -91,7 +91,9 @@ def test_live_page_draws_the_backbone_and_a_changing_device_table(browser, live_
     time2, frames2 = page.eval("document.getElementById('time').textContent"), page.eval("window.vsbenchView.frames")
     assert float(time2) > float(time1) and frames2 >= frames1 + 2, (time1, time2, frames1, frames2)
     assert len(tables) > 1, "device table did not change"
-    assert page.eval("document.getElementById('step').textContent").startswith("step 3 watch")
+    # the page names the step the run is in: the hold, once the paced run is past its 0.2 s settles (a loaded
+    # machine may still be in step 2 here, so wait for it rather than sample once)
+    page.wait_for("document.getElementById('step').textContent.startsWith('step 3 watch')", 20)
     assert page.eval(ALARM_ROWS) == []
     # the live plots have lines: the positions plot is inked beyond its frame
     assert page.eval("document.querySelectorAll('#plots canvas').length") >= 5
