@@ -16,12 +16,12 @@ from typing import NamedTuple
 from protocol import dbc_layout as L
 from protocol.spec import DeviceSpec, load_spec
 
-DBC_VERSION = "vsbench-bench-1"       # the VERSION line generate_dbc writes
+DBC_VERSION = "vsbench-bench-1"       # the VERSION line of bench.dbc
 CYCLE_TIME_ATTRIBUTE = "GenMsgCycleTime"
 
 
 class MessagePlan(NamedTuple):
-    """One message of the bench DBC as ``generate_dbc`` emits it."""
+    """One message of the bench DBC: what the text and the built database both carry."""
 
     frame_id: int
     name: str
@@ -42,7 +42,7 @@ def node_names(spec: DeviceSpec) -> list[str]:
 
 
 def message_plans(spec: DeviceSpec) -> Iterator[MessagePlan]:
-    """Every message of the bench DBC, in the order ``generate_dbc.render`` writes them."""
+    """Every message of the bench DBC in file order (what ``render`` writes and ``build_database`` builds)."""
     every_device = tuple(n for n in node_names(spec) if n != "HOST")
     yield MessagePlan(spec.host_ids["NMT"], "HOST_NMT", L.HOST["NMT"][0], "HOST", every_device,
                       L.HOST["NMT"][1], "NMT", None)
@@ -62,7 +62,7 @@ def message_plans(spec: DeviceSpec) -> Iterator[MessagePlan]:
 
 
 def value_table(spec: DeviceSpec, plan: MessagePlan, sig: L.Sig) -> dict[int, str] | None:
-    """The VAL_ table of a signal (raw value -> label), or None: the same rule as ``generate_dbc``."""
+    """The VAL_ table of a signal (raw value -> label), or None (used by ``generate_dbc`` and ``build_database``)."""
     table_name = L.VALUE_TABLES.get((plan.kind, sig.name))
     table = None
     if table_name:
