@@ -81,27 +81,16 @@ def compiler_pids(cache: Path) -> list[int]:
 
 def stop_compilers(cache: Path) -> None:
     """Stop the background compiler(s) working on ``cache`` (each leads its own session: its group goes)."""
+    from models.jit import process_alive
+
     for pid in compiler_pids(cache):
         try:
             os.killpg(pid, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
             pass
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and any(_alive(p) for p in compiler_pids(cache)):
+    while time.monotonic() < deadline and any(process_alive(p) for p in compiler_pids(cache)):
         time.sleep(0.2)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:   # a zombie (exited, not yet reaped by anyone) counts as gone
-        return Path(f"/proc/{pid}/stat").read_text().split(") ")[-1][0] != "Z"
-    except OSError:
-        return False
 
 
 def wait_for_stamp(cache: Path, robot: str, t0: float, timeout: float) -> float | None:

@@ -178,14 +178,18 @@ def _writable(directory: Path) -> bool:
     return os.access(directory, os.W_OK)
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs; a zombie (exited, not yet reaped by anyone) counts as gone."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[-1][0] != "Z"
+    except OSError:   # no /proc: the signal's answer stands
+        return True
 
 
 def compiler_pid(key: str | None = None) -> int | None:
@@ -194,7 +198,7 @@ def compiler_pid(key: str | None = None) -> int | None:
         pid = int(lock_path(key).read_text().strip() or 0)
     except (OSError, ValueError):
         return None
-    return pid if pid > 0 and _alive(pid) else None
+    return pid if pid > 0 and process_alive(pid) else None
 
 
 def start_background_compile(first: str, key: str | None = None) -> subprocess.Popen | None:
@@ -261,7 +265,7 @@ def _take_lock(path: Path) -> bool:
                 pid = int(path.read_text().strip() or 0)
             except (OSError, ValueError):
                 pid = 0
-            if pid and _alive(pid):
+            if pid and process_alive(pid):
                 return False
             try:
                 path.unlink()           # a compiler that died left it
