@@ -312,24 +312,35 @@ ISBISTER_NOTES = (
 
 # ---------------------------------------------------------------- paper 003: twin-pivot
 
-def twin_pivot_rows() -> list[Row]:
+TWIN_PIVOT_CLOSED_FORM_TENSION_N = 12.0
+
+
+def twin_pivot_closed_form(robot, tension_n: float = TWIN_PIVOT_CLOSED_FORM_TENSION_N):
+    """The frictionless, gravity-free reduction with one cable at ``tension_n``: the constant-curvature joint
+    angle (the 1-D root of k b + F dl/db = 0, rad) and the model's bent joint angles (rad), to compare."""
     import dataclasses
 
-    import numpy as np
     from scipy.optimize import brentq
 
     from models.twin_pivot import TwinPivotInputs, solve
-    from models.twin_pivot.presets import preset
 
-    robot = preset("twin-pivot")
     free = dataclasses.replace(robot, friction_mu0=0.0, friction_mu1_per_rad=0.0)
-    f = 12.0
+    f = tension_n
     sol = solve(free, TwinPivotInputs(tensions_n=(f, 0, 0, 0, 0, 0), gravity=False, friction="none"))
     k, ln, r = free.joint_stiffness_nm_rad, free.rod_length_m, free.hole_radius_m
     b_cc = brentq(lambda b: k * b + f * (2 * ln * (b / 2 * math.cos(b / 2) - math.sin(b / 2)) / b ** 2
                                          + r * math.cos(b / 2)), -1.5, -1e-9)
-    beta = float(np.mean(sol.state[0:10:2]))
-    worst = float(np.max(np.abs(sol.state[0:10:2] - b_cc)))
+    return b_cc, sol.state[0:10:2]
+
+
+def twin_pivot_rows() -> list[Row]:
+    import numpy as np
+
+    from models.twin_pivot.presets import preset
+
+    b_cc, joints = twin_pivot_closed_form(preset("twin-pivot"))
+    beta = float(np.mean(joints))
+    worst = float(np.max(np.abs(joints - b_cc)))
     nothing = "nothing: paper 003's body is missing, every preset value is assumed"
     return [Row("bent joint angle, one cable at 12 N, no friction or gravity", b_cc, f"{b_cc:.6f} rad (1-D root)",
                 "closed form", "check V2 below, not the paper", beta, ".6f", "rad", "predicted", nothing,
