@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from models.jit import kernel
 
 _SERIES_T = 1e-2  # below this theta^2 the Taylor forms are used (error < 1e-15)
@@ -44,22 +42,27 @@ def forward_chain(x, seg_len, P, Rs, DPa, DPb, Wa, Wb):
     DPa/DPb (S, 3): dp/da, dp/db of segment s in the frame of its proximal disk.
     Wa/Wb (S, 3): angular-velocity Jacobian columns of that segment, same frame.
     """
-    S = x.shape[0] // 2
     for i in range(3):
         P[0, i] = 0.0
         for j in range(3):
             Rs[0, i, j] = 1.0 if i == j else 0.0
-    Rl = np.empty((3, 3))
-    pl = np.empty(3)
-    for s in range(S):
+    forward_chain_from(x, seg_len, P, Rs, DPa, DPb, Wa, Wb, 0)
+
+
+@kernel
+def forward_chain_from(x, seg_len, P, Rs, DPa, DPb, Wa, Wb, first):
+    """:func:`forward_chain` for segments ``first``.. only: P[:first+1], Rs[:first+1] must already hold the
+    poses of x (each segment's values depend only on its own coordinates and the pose of its base)."""
+    S = x.shape[0] // 2
+    l = seg_len
+    for s in range(first, S):
         a = x[2 * s]
         b = x[2 * s + 1]
         t = a * a + b * b
         f1, f2, f3, g1, g2 = _coeffs(t)
-        l = seg_len
-        pl[0] = l * a * f1
-        pl[1] = l * b * f1
-        pl[2] = l * f2
+        pl0 = l * a * f1
+        pl1 = l * b * f1
+        pl2 = l * f2
         DPa[s, 0] = l * (f1 + 2.0 * a * a * g1)
         DPa[s, 1] = l * 2.0 * a * b * g1
         DPa[s, 2] = l * 2.0 * a * g2
@@ -73,25 +76,23 @@ def forward_chain(x, seg_len, P, Rs, DPa, DPb, Wa, Wb):
         Wb[s, 1] = f3 * a * b
         Wb[s, 2] = f1 * a
         # R = I + f2 K + f1 K^2, K = [[0,0,a],[0,0,b],[-a,-b,0]]
-        Rl[0, 0] = 1.0 - f1 * a * a
-        Rl[0, 1] = -f1 * a * b
-        Rl[0, 2] = f2 * a
-        Rl[1, 0] = -f1 * a * b
-        Rl[1, 1] = 1.0 - f1 * b * b
-        Rl[1, 2] = f2 * b
-        Rl[2, 0] = -f2 * a
-        Rl[2, 1] = -f2 * b
-        Rl[2, 2] = 1.0 - f1 * t
+        r00 = 1.0 - f1 * a * a
+        r01 = -f1 * a * b
+        r02 = f2 * a
+        r10 = -f1 * a * b
+        r11 = 1.0 - f1 * b * b
+        r12 = f2 * b
+        r20 = -f2 * a
+        r21 = -f2 * b
+        r22 = 1.0 - f1 * t
         for i in range(3):
-            acc = P[s, i]
-            for k in range(3):
-                acc += Rs[s, i, k] * pl[k]
-            P[s + 1, i] = acc
-            for j in range(3):
-                acc = 0.0
-                for k in range(3):
-                    acc += Rs[s, i, k] * Rl[k, j]
-                Rs[s + 1, i, j] = acc
+            q0 = Rs[s, i, 0]
+            q1 = Rs[s, i, 1]
+            q2 = Rs[s, i, 2]
+            P[s + 1, i] = P[s, i] + q0 * pl0 + q1 * pl1 + q2 * pl2
+            Rs[s + 1, i, 0] = 0.0 + q0 * r00 + q1 * r10 + q2 * r20
+            Rs[s + 1, i, 1] = 0.0 + q0 * r01 + q1 * r11 + q2 * r21
+            Rs[s + 1, i, 2] = 0.0 + q0 * r02 + q1 * r12 + q2 * r22
 
 
 @kernel
@@ -103,34 +104,47 @@ def load_gradient(x, seg_len, Fd, Cd, P, Rs, DPa, DPb, Wa, Wb, out):
     """
     forward_chain(x, seg_len, P, Rs, DPa, DPb, Wa, Wb)
     S = x.shape[0] // 2
-    fs = np.zeros(3)
-    mom = np.zeros(3)
     pot = 0.0
     for k in range(S + 1):
         pot -= Fd[k, 0] * P[k, 0] + Fd[k, 1] * P[k, 1] + Fd[k, 2] * P[k, 2]
+    load_gradient_on_chain(S, Fd, Cd, P, Rs, DPa, DPb, Wa, Wb, out)
+    return pot
+
+
+@kernel
+def load_gradient_on_chain(S, Fd, Cd, P, Rs, DPa, DPb, Wa, Wb, out):
+    """The gradient part of :func:`load_gradient` from the chain already in P ... Wb (the distal sweep)."""
+    fs0 = 0.0
+    fs1 = 0.0
+    fs2 = 0.0
+    m0 = 0.0
+    m1 = 0.0
+    m2 = 0.0
     for i in range(S, 0, -1):
         # mom about P_i of everything distal to disk i (inclusive); fs = sum of forces on disks >= i
         if i < S:
             dx = P[i + 1, 0] - P[i, 0]
             dy = P[i + 1, 1] - P[i, 1]
             dz = P[i + 1, 2] - P[i, 2]
-            mom[0] += dy * fs[2] - dz * fs[1]
-            mom[1] += dz * fs[0] - dx * fs[2]
-            mom[2] += dx * fs[1] - dy * fs[0]
-        for c in range(3):
-            mom[c] += Cd[i, c]
-            fs[c] += Fd[i, c]
+            m0 += dy * fs2 - dz * fs1
+            m1 += dz * fs0 - dx * fs2
+            m2 += dx * fs1 - dy * fs0
+        m0 += Cd[i, 0]
+        fs0 += Fd[i, 0]
+        m1 += Cd[i, 1]
+        fs1 += Fd[i, 1]
+        m2 += Cd[i, 2]
+        fs2 += Fd[i, 2]
         s = i - 1
         qa = 0.0
         qb = 0.0
         for c in range(3):
-            fl = Rs[s, 0, c] * fs[0] + Rs[s, 1, c] * fs[1] + Rs[s, 2, c] * fs[2]
-            ml = Rs[s, 0, c] * mom[0] + Rs[s, 1, c] * mom[1] + Rs[s, 2, c] * mom[2]
+            fl = Rs[s, 0, c] * fs0 + Rs[s, 1, c] * fs1 + Rs[s, 2, c] * fs2
+            ml = Rs[s, 0, c] * m0 + Rs[s, 1, c] * m1 + Rs[s, 2, c] * m2
             qa += DPa[s, c] * fl + Wa[s, c] * ml
             qb += DPb[s, c] * fl + Wb[s, c] * ml
         out[2 * s] = -qa
         out[2 * s + 1] = -qb
-    return pot
 
 
 @kernel
@@ -278,12 +292,17 @@ def kkt_system(x, tau, D_in, A, seg_len, Fd, Cd, r, scos, ssin, sk, spre, k_back
                 J[i, j] = 0.0
     energy = nonlocal_gradient(x, seg_len, Fd, Cd, r, scos, ssin, sk, spre, P, Rs, DPa, DPb, Wa, Wb, g_work)
     if with_jacobian:
-        for j in range(n):
+        # columns last to first: perturbing segment j // 2 leaves the chain of the segments before it as it
+        # was, so only the rest of the chain is recomputed (the same values a full recomputation gives)
+        S = n // 2
+        for j in range(n - 1, -1, -1):
             for i in range(n):
                 g_pert[i] = 0.0
             xj = x[j]
             x[j] = xj + fd_step
-            nonlocal_gradient(x, seg_len, Fd, Cd, r, scos, ssin, sk, spre, P, Rs, DPa, DPb, Wa, Wb, g_pert)
+            forward_chain_from(x, seg_len, P, Rs, DPa, DPb, Wa, Wb, j // 2)
+            load_gradient_on_chain(S, Fd, Cd, P, Rs, DPa, DPb, Wa, Wb, g_pert)
+            sma_gradient(x, seg_len, r, scos, ssin, sk, spre, g_pert)
             x[j] = xj
             for i in range(n):
                 J[i, j] = (g_pert[i] - g_work[i]) / fd_step

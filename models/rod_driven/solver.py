@@ -20,11 +20,12 @@ from models.damped_newton import damped_newton
 from models.errors import InputError
 from models.solution import Solution
 
-from . import kernels, sma_lock
+from . import kernels, newton, sma_lock
 from .model import AssembledRobot, assemble
 from .params import RodDrivenRobot
 
 REDUNDANCY_TOLERANCE_M = 1e-6
+MIN_STEP = 1.0 / 1024     # shortest line-search step before Newton creeps
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,37 @@ class RodDrivenInputs:
     lock_reference: object = "unloaded"
 
 
+@dataclass(frozen=True)
+class _Constants:
+    """What every solve of one robot derives from its assembly, computed once per robot."""
+
+    asm: AssembledRobot
+    redundancy: tuple          # ((a, b) of Eq. (6)) per module, Python floats
+    friction_gain: float       # f / F of Eq. (22): 2 mu cos(alpha) l1/l2
+    spring_segment: np.ndarray  # (K,) segment, slot and module of every SMA spring slot
+    spring_slot: np.ndarray
+    spring_module: np.ndarray
+    site_module: np.ndarray    # (C,) module of each clamp site
+
+
+_constants_cache: list = [None, None]   # [robot, _Constants] of the last robot solved (held: its id stays valid)
+
+
+def _constants(robot: RodDrivenRobot) -> _Constants:
+    """The robot's solve constants; the last robot's are kept, keyed by identity (hashing a robot is dear)."""
+    if _constants_cache[0] is robot:
+        return _constants_cache[1]
+    asm = assemble(robot)
+    seg, slot = np.nonzero(asm.spring_slots >= 0)
+    c = _Constants(
+        asm=asm, redundancy=tuple((float(a), float(b)) for a, b in asm.redundancy),
+        friction_gain=2.0 * robot.friction_coefficient * math.cos(robot.winding_angle_rad) * robot.lever_ratio,
+        spring_segment=seg, spring_slot=slot, spring_module=asm.spring_slots[seg, slot],
+        site_module=asm.sites[:, 0] if asm.sites.size else np.zeros(0, dtype=np.int64))
+    _constants_cache[:] = [robot, c]
+    return c
+
+
 def _per_module(value, M: int, name: str) -> np.ndarray:
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.size == 1:
@@ -69,27 +101,27 @@ def check_displacements(robot: RodDrivenRobot, displacements_m) -> np.ndarray:
     d = np.asarray(displacements_m, dtype=float).reshape(-1)
     if d.size != 3 * M:
         raise InputError(f"displacements: expected {3 * M} values (3 rods x {M} modules), got {d.size}")
-    if not np.all(np.isfinite(d)):
+    values = d.tolist()
+    if not all(map(math.isfinite, values)):
         raise InputError("displacements: values must be finite")
-    if np.max(np.abs(d)) > robot.rod_travel_m:
+    if max(map(abs, values)) > robot.rod_travel_m:
         k = int(np.argmax(np.abs(d)))
         raise InputError(f"displacements: D{k // 3 + 1}{k % 3 + 1} = {d[k] * 1e3:.4g} mm is beyond the rods' travel "
                          f"(+/- {robot.rod_travel_m * 1e3:.4g} mm)")
-    d = d.reshape(M, 3)
-    red = assemble(robot).redundancy
-    for u in range(M):
-        want = red[u, 0] * d[u, 0] + red[u, 1] * d[u, 1]
-        if abs(d[u, 2] - want) > REDUNDANCY_TOLERANCE_M:
+    for u, (ra, rb) in enumerate(_constants(robot).redundancy):
+        d1, d2, d3 = values[3 * u: 3 * u + 3]
+        want = ra * d1 + rb * d2
+        if abs(d3 - want) > REDUNDANCY_TOLERANCE_M:
             raise InputError(
                 f"displacements: module {u + 1}: inconsistent redundant-rod displacement D{u + 1}3 = "
-                f"{d[u, 2] * 1e3:.4g} mm; Eq. (6) requires D{u + 1}3 = {red[u, 0]:.3g} D{u + 1}1 + "
-                f"{red[u, 1]:.3g} D{u + 1}2 = {want * 1e3:.4g} mm")
-    return d
+                f"{d3 * 1e3:.4g} mm; Eq. (6) requires D{u + 1}3 = {ra:.3g} D{u + 1}1 + "
+                f"{rb:.3g} D{u + 1}2 = {want * 1e3:.4g} mm")
+    return d.reshape(M, 3)
 
 
 def disk_loads(robot: RodDrivenRobot, inputs: RodDrivenInputs) -> tuple[np.ndarray, np.ndarray]:
     """(S+1, 3) forces and couples on the disks (gravity included if on), N and N m."""
-    asm = assemble(robot)
+    asm = _constants(robot).asm
     S = robot.segments
     F = asm.gravity_disk_force.copy() if inputs.gravity else np.zeros((S + 1, 3))
     C = np.zeros((S + 1, 3))
@@ -97,6 +129,8 @@ def disk_loads(robot: RodDrivenRobot, inputs: RodDrivenInputs) -> tuple[np.ndarr
     if tip.size != 3 or not np.all(np.isfinite(tip)):
         raise InputError("tip_force_n: expected 3 finite values (N)")
     F[S] += tip
+    if not (inputs.disk_forces_n or inputs.disk_couples_nm):
+        return F, C
     for table, target, name in (
         (inputs.disk_forces_n, F, "disk_forces_n"),
         (inputs.disk_couples_nm, C, "disk_couples_nm"),
@@ -118,7 +152,7 @@ def lock_levels(robot: RodDrivenRobot, inputs: RodDrivenInputs) -> tuple[np.ndar
         f = _per_module(inputs.lock_friction_n, M, "lock_friction_n")
         if np.any(f < 0):
             raise InputError("lock_friction_n: must be >= 0")
-        gain = 2.0 * robot.friction_coefficient * math.cos(robot.winding_angle_rad) * robot.lever_ratio
+        gain = _constants(robot).friction_gain
         return f, (f / gain if gain > 0 else np.zeros(M))
     cur = _per_module(inputs.sma_current_a, M, "sma_current_a")
     if np.any(cur < 0):
@@ -153,17 +187,19 @@ class _Problem:
 
 
 def _problem(robot, inputs, friction, tension, D, ref) -> _Problem:
-    asm = assemble(robot)
+    c = _constants(robot)
+    asm = c.asm
     Fd, Cd = disk_loads(robot, inputs)
-    f_site = friction[asm.sites[:, 0]] if asm.sites.size else np.zeros(0)
+    f_site = friction[c.site_module] if asm.sites.size else np.zeros(0)
     sk = np.zeros_like(asm.scos)
     spre = np.zeros_like(asm.scos)
     ext = robot.sma_extension_m
-    for s, q in zip(*np.nonzero(asm.spring_slots >= 0)):
-        m = asm.spring_slots[s, q]
-        if tension[m] > 0 and ext > 0:
-            sk[s, q] = tension[m] / ext
-            spre[s, q] = ext
+    if ext > 0:
+        t = np.asarray(tension, dtype=float)[c.spring_module]
+        on = t > 0
+        seg, slot = c.spring_segment[on], c.spring_slot[on]
+        sk[seg, slot] = t[on] / ext
+        spre[seg, slot] = ext
     return _Problem(asm, D, Fd, Cd, np.ascontiguousarray(f_site, dtype=float), np.ascontiguousarray(ref, dtype=float),
                     sk, spre, robot.friction_smoothing_m)
 
@@ -185,16 +221,44 @@ def _norm(res: np.ndarray, n: int) -> float:
     return max(float(np.max(np.abs(res[:n]))) if n else 0.0, float(np.max(np.abs(res[n:]))) if res.size > n else 0.0)
 
 
-def _newton(pb: _Problem, z: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float, int, str]:
+def _python_newton(pb: _Problem, z: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float, int, str]:
     """The shared damped Newton on the KKT system; a step that does not descend still creeps 1/2048 forward."""
     n = pb.asm.n_x
     z, norm, it, status = damped_newton(lambda zz, jac: _evaluate(pb, zz, jac)[:2], z, tol=tol, max_iter=max_iter,
-                                        norm=lambda res: _norm(res, n), min_step=1.0 / 1024, on_no_descent="creep")
+                                        norm=lambda res: _norm(res, n), min_step=MIN_STEP, on_no_descent="creep")
+    _evaluate(pb, z, False)     # leave the disk poses of z in the work area
     return z, norm, it, NEWTON_STATUS[status]
 
 
+def _work(asm: AssembledRobot) -> dict:
+    """The robot's solver work area, with the compiled Newton's own vectors added on first use."""
+    w = asm.work
+    if "trial" not in w:
+        n, N = asm.n_x, asm.n_x + asm.n_tau
+        w.update(trial=np.zeros(N), x=np.zeros(n), res_trial=np.zeros(N))
+    return w
+
+
+def _newton(pb: _Problem, z: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float, int, str]:
+    """:func:`_python_newton` as one compiled kernel (the same iterates); the work area ends at z's disk poses.
+
+    A Jacobian LAPACK cannot factor (singular, or not finite) is left to the Python iteration from the start.
+    """
+    asm, w = pb.asm, _work(pb.asm)
+    zk = np.array(z, dtype=float)
+    try:
+        norm, it, status = newton.damped_newton_kkt(
+            zk, w["trial"], w["x"], w["res"], w["res_trial"], pb.D, asm.A, asm.robot.segment_length_m, pb.Fd, pb.Cd,
+            asm.robot.rod_radius_m, asm.scos, asm.ssin, pb.sk, pb.spre, asm.k_back, asm.EIr, asm.rcos, asm.rsin,
+            asm.Smat, pb.f_site, pb.ref, pb.eps, w["P"], w["Rs"], w["DPa"], w["DPb"], w["Wa"], w["Wb"], w["g_work"],
+            w["g_pert"], w["J"], tol, max_iter, MIN_STEP)
+    except np.linalg.LinAlgError:
+        return _python_newton(pb, z, tol, max_iter)
+    return zk, float(norm), int(it), NEWTON_STATUS[int(status)]
+
+
 def _guess_vector(robot, D6, guess) -> np.ndarray:
-    asm = assemble(robot)
+    asm = _constants(robot).asm
     if guess is None:
         return default_guess(robot, D6)
     g = np.asarray(guess, dtype=float).reshape(-1)
@@ -217,7 +281,7 @@ def solve(robot: RodDrivenRobot, inputs: RodDrivenInputs, guess=None, max_iter: 
 
     residual: max(|grad Pi - A^T tau|_inf in N m, |A x - D|_inf in m); tolerance ``robot.tolerance``.
     """
-    asm = assemble(robot)
+    asm = _constants(robot).asm
     D6 = check_displacements(robot, inputs.displacements_m)
     D = np.ascontiguousarray(D6[:, :2].reshape(-1))
     friction, tension = lock_levels(robot, inputs)
@@ -255,8 +319,7 @@ def _solution(robot, pb: _Problem, z, norm, iters, message, friction, tension, i
     asm, w = pb.asm, pb.asm.work
     n = asm.n_x
     x = z[:n]
-    _evaluate(pb, z, False)
-    P = w["P"].copy()
+    P = w["P"].copy()     # _newton left the disk poses of z in the work area
     R_tip = w["Rs"][-1].copy()
     M = robot.modules
     tau = z[n:].reshape(M, 2)  # compression-positive equivalent forces (Eq. 9)
