@@ -26,6 +26,7 @@ import math
 import can
 import numpy as np
 
+from firmware_sim.frame_encoder import frame_encoder
 from protocol.codec import Codec, Frame
 from protocol.packing import MessagePacker
 from protocol.spec import DeviceSpec
@@ -309,27 +310,37 @@ class Firmware:
 
     # -- sending -------------------------------------------------------------------------------
     def _queue(self, t: float, kind: str, **signals) -> None:
-        """Encode (values clipped to the message's range: a real sensor saturates at its wire range).  The
-        payloads of a kind without float32 signals are kept by their values (a held drive, a heartbeat: the
-        same values give the same bytes again, clipping included)."""
+        """Encode (values clipped to the message's range: a real sensor saturates at its wire range).  After
+        the first frame of a kind, through the kind's generated encoder (:mod:`firmware_sim.frame_encoder`);
+        what it leaves (a missing signal, a value that is not finite) and the kinds it does not handle go
+        through :meth:`_cached_payload`."""
         fast = self._fast.get(kind)
         if fast is None:
             msg = self._first_encode(kind, signals)
+            msg.timestamp = t
         else:
-            _, frame_id, payloads = fast
-            if payloads is None:
-                data = self._payload(kind, signals, fast)
-            else:
-                key = tuple(signals.items())        # before clipping (which edits ``signals``)
-                data = payloads.get(key)
-                if data is None:
-                    data = self._payload(kind, signals, fast)
-                    if len(payloads) >= PAYLOAD_CACHE_SIZE:
-                        payloads.clear()
-                    payloads[key] = data
-            msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
-        msg.timestamp = t
+            encode = fast[3]
+            data = None if encode is None else encode(signals)
+            if data is None:
+                data = self._cached_payload(kind, signals, fast)
+            msg = new_frame(fast[1], data, t)
         self.outbox.append(msg)
+
+    def _cached_payload(self, kind: str, signals: dict, fast: tuple) -> bytes:
+        """The payload through :meth:`_payload`.  The payloads of a kind without float32 signals are kept by
+        their values (a held drive, a heartbeat: the same values give the same bytes again, clipping
+        included)."""
+        payloads = fast[2]
+        if payloads is None:
+            return self._payload(kind, signals, fast)
+        key = tuple(signals.items())        # before clipping (which edits ``signals``)
+        data = payloads.get(key)
+        if data is None:
+            data = self._payload(kind, signals, fast)
+            if len(payloads) >= PAYLOAD_CACHE_SIZE:
+                payloads.clear()
+            payloads[key] = data
+        return data
 
     def _clip(self, kind: str, signals: dict) -> bool:
         """Clip float values to the message's range in place; False if one is not finite (EMCY.value may)."""
@@ -359,7 +370,8 @@ class Firmware:
         packer = self.codec.packer(self.device_class, kind, self.node)
         has_float = packer is None or any(f[4] for f in packer.root + sum(packer.branches.values(), ()))
         self._fast[kind] = (packer or self.codec.dbc_message(self.device_class, kind, self.node),
-                            msg.arbitration_id, None if has_float else {})
+                            msg.arbitration_id, None if has_float else {},
+                            frame_encoder(packer, self._limits.get(kind), kind))
         return msg
 
     def _payload(self, kind: str, signals: dict, fast: tuple) -> bytes:
@@ -382,6 +394,28 @@ class Firmware:
     def describe(self) -> dict:
         return {"state": self.spec.state_name(self.state), "fault": self.spec.fault_name(self.fault_code),
                 "rx_errors": self.rx_errors}
+
+
+_new_message = can.Message.__new__
+
+
+def new_frame(frame_id: int, data: bytes, t: float) -> can.Message:
+    """``can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)`` stamped ``t``: the same
+    fields, set slot by slot (without the constructor's argument handling)."""
+    msg = _new_message(can.Message)
+    msg.timestamp = t
+    msg.arbitration_id = frame_id
+    msg.is_extended_id = False
+    msg.is_remote_frame = False
+    msg.is_error_frame = False
+    msg.channel = None
+    msg.is_fd = False
+    msg.is_rx = True
+    msg.bitrate_switch = False
+    msg.error_state_indicator = False
+    msg.data = payload = bytearray(data)
+    msg.dlc = len(payload)
+    return msg
 
 
 def _next(scheduled: float, period: float, now: float) -> float:
