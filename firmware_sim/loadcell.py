@@ -20,6 +20,7 @@ from firmware_sim.sensorfault import SensorFault
 
 ADC_MAX = 2 ** 23 - 1
 ADC_MIN = -(2 ** 23)
+EXACT_SUM_BOUND = 2 ** 53      # integers whose magnitudes sum below this add up exactly in float64
 
 
 @dataclass(frozen=True)
@@ -82,9 +83,21 @@ class LoadCellFirmware(Firmware):
         return self.next_sample_t          # the ADC acts only at its sample instants
 
     def _mean_raw(self, n: int) -> float:
-        if not self.samples:
+        """Mean of the last ``n`` raw samples (``float(np.mean(...))`` of them; the offset when there are
+        none).  The samples are integers (24-bit ADC counts): while the sum of their magnitudes stays below
+        2**53, every partial sum numpy's float64 mean forms is exact, so its result is the correctly rounded
+        quotient of the exact integer sum by the count, which Python's ``int / int`` also is."""
+        samples = self.samples
+        if not samples:
             return self.config["offset"]
-        recent = list(self.samples)[-n:]
+        if n == 1:
+            last = samples[-1]
+            if type(last) is int:
+                return float(last)      # float(np.mean([last])): one integer, rounded once
+        recent = list(samples)[-n:]
+        if recent and all(type(v) is int for v in recent) and \
+                len(recent) * max(max(recent), -min(recent)) < EXACT_SUM_BOUND:
+            return sum(recent) / len(recent)
         return float(np.mean(recent))
 
     def check_command(self, s: dict):
