@@ -7,7 +7,9 @@ What python-can's ``virtual`` interface does for the same pair, without its per-
 15 us a frame here; the embedded main job moves 100,000 frames): a frame sent on one end arrives on the
 other as a new ``can.Message`` with the same fields (slot by slot, the payload shared: senders never change
 a frame after sending it), marked ``is_rx`` and stamped with the wall clock unless the sender's ``preserve_timestamps``
-is set, as python-can does.  A sender's own frames are not echoed back.
+is set, as python-can does.  A sender's own frames are not echoed back.  A sender that lets go of its frames
+(the simulator, whose queued frames are built for one send) may ``hand_over`` them instead: the frame object
+itself arrives, with the fields ``send`` gives its copy, and no second object is made.
 """
 from __future__ import annotations
 
@@ -47,6 +49,20 @@ class LinkEndpoint:
         c.bitrate_switch = msg.bitrate_switch
         c.error_state_indicator = msg.error_state_indicator
         self._outbox.append(c)
+        if self.peer._waiting:
+            with self._ready:
+                self._ready.notify_all()
+
+    def hand_over(self, msg: can.Message) -> None:
+        """``send`` for a frame its sender will not touch again: the frame itself goes to the peer, marked
+        ``is_rx``, on this channel, stamped as ``send`` stamps its copy (every other field as it is)."""
+        if self._closed:
+            raise can.CanOperationError(f"link {self.channel}: endpoint is shut down")
+        if not self.preserve_timestamps:
+            msg.timestamp = time.time()
+        msg.channel = self.channel
+        msg.is_rx = True
+        self._outbox.append(msg)
         if self.peer._waiting:
             with self._ready:
                 self._ready.notify_all()

@@ -231,6 +231,20 @@ class Simulator:
     # -- send ----------------------------------------------------------------------------------
     def _flush(self, t: float) -> None:
         plan = self.faults
+        if not (plan.silence or plan.drop_rate or plan.jitter_s or plan.delay_s > 0):
+            for fw in self._order:                 # no bus fault: every frame goes out now, in order
+                out = fw.outbox
+                if out:
+                    fw.outbox = []
+                    self._send_now(out, t)
+        else:
+            self._flush_through_faults(plan, t)
+        while self._delayed and self._delayed[0][0] <= t + 1e-12:
+            release, _, msg = heapq.heappop(self._delayed)
+            self._send(msg, t if self.clock.is_real_time else release)
+
+    def _flush_through_faults(self, plan: FaultPlan, t: float) -> None:
+        """Every queued frame through the bus-fault layer: silence, drop, delay + jitter."""
         rel = self._fault_time(t)
         for fw in self._order:
             if not fw.outbox:
@@ -249,9 +263,23 @@ class Simulator:
                     heapq.heappush(self._delayed, (t + delay, self._seq, msg))
                 else:
                     self._send(msg, t)
-        while self._delayed and self._delayed[0][0] <= t + 1e-12:
-            release, _, msg = heapq.heappop(self._delayed)
-            self._send(msg, t if self.clock.is_real_time else release)
+
+    def _send_now(self, out: list, t: float) -> None:
+        """:meth:`_send` of each frame of ``out`` at ``t``; a bus that can take the frames themselves
+        (``firmware_sim.link``'s ``hand_over``) gets them without a copy when no log needs them after."""
+        log = self.log
+        bus = self.bus
+        send = bus.send if log is not None else getattr(bus, "hand_over", bus.send)
+        for msg in out:
+            msg.timestamp = t
+            try:
+                send(msg)
+            except Exception:     # a full socket buffer / closed bus: count, keep simulating
+                self.send_errors += 1
+                continue
+            self.frames_sent += 1
+            if log is not None:
+                log.write(msg)
 
     def _send(self, msg, t: float) -> None:
         msg.timestamp = t

@@ -62,3 +62,26 @@ def test_a_shut_down_endpoint_refuses_to_send():
     a.shutdown()
     with pytest.raises(can.CanOperationError, match="shut down"):
         a.send(can.Message(arbitration_id=1, data=b"", is_extended_id=False))
+
+
+@pytest.mark.parametrize("preserve", [True, False])
+def test_a_handed_over_frame_arrives_as_send_delivers_its_copy(preserve):
+    a, b = link_pair(f"link-test-hand-over-{preserve}")
+    a.preserve_timestamps = preserve
+    for data, ext in ((b"\x01\x02\x03", False), (b"", False), (bytes(range(8)), True)):
+        sent = can.Message(arbitration_id=0x2B4, data=data, is_extended_id=ext, timestamp=7.5, is_rx=False)
+        given = can.Message(arbitration_id=0x2B4, data=data, is_extended_id=ext, timestamp=7.5, is_rx=False)
+        a.send(sent)
+        before = time.time()
+        a.hand_over(given)
+        copy, got = b.recv(0.0), b.recv(0.0)
+        assert got is given and a.recv(0.0) is None and b.recv(0.0) is None     # the frame itself, no echo
+        for f in FIELDS + ("channel", "data"):
+            assert getattr(got, f) == getattr(copy, f), f
+        if preserve:
+            assert got.timestamp == copy.timestamp == 7.5
+        else:
+            assert before <= got.timestamp <= time.time()
+    a.shutdown()
+    with pytest.raises(can.CanOperationError, match="shut down"):
+        a.hand_over(can.Message(arbitration_id=1, data=b"", is_extended_id=False))
