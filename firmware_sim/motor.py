@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import itemgetter
 
 from firmware_sim.base import Firmware
 from firmware_sim.params import Table
@@ -21,6 +22,7 @@ from firmware_sim.params import Table
 DISABLE, POSITION, VELOCITY, CURRENT = 0, 1, 2, 3
 LIMIT_MARGIN_M = 0.5e-3     # assumed: hard-limit switch 0.5 mm beyond the configured soft limit
 STALL_DRIFT_MAX_A = 1e-5    # a stalled drive whose current winds up by less per substep (10 mA/s) may sleep
+_configured_limits = itemgetter("max_current", "max_velocity", "position_min", "position_max", "max_following_error")
 
 
 @dataclass(frozen=True)
@@ -217,6 +219,17 @@ class DcMotorFirmware(_MotorBase):
         self.kp_v = m.inertia_kgm2 * wb / m.torque_constant_nm_a
         self.ki_v = self.kp_v * wb / 10.0      # PI zero at a tenth of the bandwidth: little overshoot
         self._decay: dict = {}                 # substep -> exp(-dt / current_time_constant_s)
+        self._constants: tuple = (None,)       # (model, ...) of :meth:`_cascade_constants`, for that model
+
+    def _cascade_constants(self) -> tuple:
+        """The model's constants the substep reads, with the model they belong to first (a CiA 402 drive
+        replaces its model when its object dictionary changes): profile acceleration, position gain, inertia,
+        torque constant, supply, resistance, viscous friction, rad/m, rad/m x screw efficiency (the lifting
+        load's divisor), back-drive efficiency and the velocity PI gains (the last four fixed at power-on)."""
+        m = self.model
+        return (m, m.acceleration_m_s2, m.position_gain_per_s, m.inertia_kgm2, m.torque_constant_nm_a,
+                m.supply_voltage_v, m.resistance_ohm, m.viscous_nms, self.rad_per_m,
+                self.rad_per_m * m.screw_efficiency, self.back_efficiency, self.kp_v, self.ki_v)
 
     def _reset_physics_outputs(self) -> None:
         super()._reset_physics_outputs()
@@ -238,22 +251,23 @@ class DcMotorFirmware(_MotorBase):
         sleeps too, up to the horizon within which the wind-up cannot free the carriage, and the skipped
         substeps' wind-up is added in closed form when it wakes (:meth:`_catch_up`).  The plant's next force
         change wakes it through ``external_force_n``, a frame or a fault event through the simulator."""
+        still = self._still
+        if still is None and self.mode != DISABLE:
+            return t                                       # moving (the common case): every substep
         idle = (self.mode == DISABLE and not self.stopping and self.omega == 0.0 and self.i == 0.0
                 and self.integral == 0.0 and self.v == 0.0 and self.profile == self.x and self.profile_v == 0.0
                 and not self.at_limit and self.following_error == 0.0)
         if idle:
             return math.inf
-        if self._still is not None and self._still == self._physics_inputs():
+        if still is not None and still == self._physics_inputs():
             return self._drift_until if self._drift is not None else math.inf
         return t
 
     def _physics_inputs(self) -> tuple:
         """What the cascade reads besides its own state: command, load, saturation, the configured limits and
         the model (a CiA 402 drive sets the latter two from its object dictionary)."""
-        c = self.config
         return (self.mode, self.stopping, self.target, self._external_force_n, self.saturation_limit,
-                c["max_current"], c["max_velocity"], c["position_min"], c["position_max"], c["max_following_error"],
-                self.model)
+                _configured_limits(self.config), self.model)
 
     def measured_position(self) -> float:
         q = self.model.lead_m_per_rev / self.model.encoder_counts_per_rev
@@ -263,129 +277,186 @@ class DcMotorFirmware(_MotorBase):
         return self.i
 
     def physics(self, t: float, dt: float) -> None:
-        # the arithmetic of the cascade, operation for operation; locals and conditional clips instead of
-        # attribute reads and min/max calls (the hot loop of the simulator: every motor, every substep)
-        m = self.model
-        config = self.config
-        imax = config["max_current"]
-        vmax = config["max_velocity"]
-        lo, hi = config["position_min"], config["position_max"]
-        drift = self._drift
-        if (self._still is not None and self._still == self._physics_inputs()
-                and (drift is None or t < self._drift_until)):
-            # at rest with the same inputs (a STATUS or heartbeat tick of a sleeping drive): the substep
-            # would leave the state as it is, or wind a stalled drive up by its constant step
-            if drift is not None:
-                self._catch_up(t + dt, dt)
-            self._physics_t = t
+        """One substep of the cascade (asleep at a fixed point: nothing, or a stalled drive's wind-up).
+
+        The hot loop of the simulator (every DC drive, every substep it moves): the arithmetic is that of
+        the cascade operation for operation, with the state in locals, the clips as conditional expressions
+        and each attribute written once, after the substep; the inputs tuple (:meth:`_physics_inputs`) is
+        built only where the rest detection or a fault needs it."""
+        if self._still is not None and self._sleep_through(t, dt):
             return
-        if drift is not None:
+        if self._drift is not None:
             self._catch_up(t, dt)
             self._drift = None
         self._physics_t = t
+        self._still = None
+        config = self.config
+        imax = config["max_current"]
         mode = self.mode
         omega = self.omega
         x = self.x
-        inputs = self._physics_inputs()
-        i_before, integral_before = self.i, self.integral
-        before = (self.profile, self.profile_v, self.v, self.at_limit, self.saturated, self.following_error)
-        self.at_limit = False
-        self._still = None
+        i_before = self.i
+        integral = integral_before = self.integral
+        profile = self.profile
+        profile_v = self.profile_v
+        before = (profile, profile_v, self.v, self.at_limit, self.saturated, self.following_error)
+        at_limit = False
         following_error = 0.0
+        constants = self._constants
+        if constants[0] is not self.model:
+            constants = self._constants = self._cascade_constants()
+        (_, acc, position_gain, inertia, kt, supply_v, resistance, viscous, rad_per_m, lift_divisor, back_efficiency,
+         kp_v, ki_v) = constants
         if mode == DISABLE:
-            if self.stopping and abs(omega) > 1e-2:      # quick stop until below 0.01 rad/s, then hold
-                i_sp = -self.kp_v * omega          # quick stop at the current limit
-                i_sp = _clip(i_sp, imax)
-            else:
-                self.following_error = 0.0
-                self.stopping = False
-                self.omega = self.v = 0.0
-                self.i = 0.0
-                self.integral = 0.0
-                self.profile, self.profile_v = x, 0.0
+            if not (self.stopping and abs(omega) > 1e-2):    # quick stop until below 0.01 rad/s, then hold
+                self._hold_disabled()
                 return
+            i_sp = -kp_v * omega                     # quick stop at the current limit
+            i_sp = i_sp if i_sp < imax else imax
+            i_sp = i_sp if i_sp > -imax else -imax
         elif mode == CURRENT:
             i_sp = self.target
         else:
-            acc = m.acceleration_m_s2
-            v_prev = profile_v = self.profile_v
+            vmax = config["max_velocity"]
+            v_prev = profile_v
             adt = acc * dt
             if mode == POSITION:
                 # trapezoidal profile: accelerate to vmax, decelerate to stop at the target
-                profile = self.profile
                 err = self.target - profile
-                v_des = math.sqrt(2.0 * acc * abs(err))
-                v_des = math.copysign(v_des if v_des < vmax else vmax, err)
-                d = v_des - profile_v
-                d = d if d < adt else adt
-                profile_v += d if d > -acc * dt else -acc * dt
-                step = profile_v * dt
-                if abs(step) >= abs(err):
-                    step, profile_v = err, 0.0
+                if err == 0.0 and profile_v == profile_v:
+                    step, profile_v = err, 0.0           # on the target: what the profile below gives there
+                else:
+                    v_des = math.sqrt(2.0 * acc * abs(err))
+                    v_des = math.copysign(v_des if v_des < vmax else vmax, err)
+                    d = v_des - profile_v
+                    d = d if d < adt else adt
+                    profile_v += d if d > -acc * dt else -acc * dt
+                    step = profile_v * dt
+                    if abs(step) >= abs(err):
+                        step, profile_v = err, 0.0
                 profile += step
-                self.profile = profile
-                v_cmd = step / dt + m.position_gain_per_s * (profile - x)
-                v_cmd = _clip(v_cmd, vmax)
+                v_cmd = step / dt + position_gain * (profile - x)
+                v_cmd = v_cmd if v_cmd < vmax else vmax
+                v_cmd = v_cmd if v_cmd > -vmax else -vmax
                 following_error = profile - x
             else:
-                d = self.target - profile_v
-                d = d if d < adt else adt
-                profile_v += d if d > -acc * dt else -acc * dt
-                v_cmd = profile_v
-                if (x >= hi and v_cmd > 0) or (x <= lo and v_cmd < 0):
-                    v_cmd, self.at_limit = 0.0, True
-                    profile_v = 0.0
-            self.profile_v = profile_v
-            rad_per_m = self.rad_per_m
+                v_cmd, profile_v, at_limit = self._velocity_profile(x, profile_v, acc, adt, dt)
             err = v_cmd * rad_per_m - omega
-            integral = self.integral + self.ki_v * err * dt
-            integral = _clip(integral, imax)
-            self.integral = integral
-            i_ff = m.inertia_kgm2 * (profile_v - v_prev) / dt * rad_per_m / m.torque_constant_nm_a
-            i_sp = self.kp_v * err + integral + i_ff     # PI + acceleration feed-forward
-        self.following_error = following_error
-        i_sp = _clip(i_sp, imax)
-        kt = m.torque_constant_nm_a
-        headroom = (m.supply_voltage_v - kt * abs(omega)) / m.resistance_ohm
+            integral = integral + ki_v * err * dt
+            integral = integral if integral < imax else imax
+            integral = integral if integral > -imax else -imax
+            dv = profile_v - v_prev
+            # acceleration feed-forward; a steady profile gives the signed zero the product would give
+            i_ff = inertia * dv / dt * rad_per_m / kt if dv else dv
+            i_sp = kp_v * err + integral + i_ff          # PI + acceleration feed-forward
+        i_sp = i_sp if i_sp < imax else imax
+        i_sp = i_sp if i_sp > -imax else -imax
+        headroom = (supply_v - kt * abs(omega)) / resistance
         sat = False
         if self.saturation_limit is not None:
             i_sp, sat = self.saturate(i_sp, imax)
         saturated = sat or abs(i_sp) >= imax - 1e-12
         if abs(i_sp) > headroom:
             i_sp, saturated = math.copysign(headroom if not 0.0 > headroom else 0.0, i_sp), True
-        self.saturated = saturated
         decay = self._decay.get(dt)
         if decay is None:
-            decay = self._decay[dt] = math.exp(-dt / m.current_time_constant_s)
-        i = self.i = i_sp + (self.i - i_sp) * decay
+            decay = self._decay[dt] = math.exp(-dt / self.model.current_time_constant_s)
+        i = i_sp + (i_before - i_sp) * decay
         drive = kt * i
-        direction = (omega > 0) - (omega < 0) or (drive > 0) - (drive < 0)
-        f = self._external_force_n
-        rad_per_m = self.rad_per_m
-        if direction and f * direction < 0:
-            load = f / (rad_per_m * m.screw_efficiency)          # the motor lifts the load through the screw
+        if omega > 0:
+            direction = 1
+        elif omega < 0:
+            direction = -1
         else:
-            load = f / rad_per_m * self.back_efficiency          # an aiding load back-drives (0: self-locking)
-        torque = drive + load - m.viscous_nms * omega
-        omega_new = omega + torque / m.inertia_kgm2 * dt
+            direction = (drive > 0) - (drive < 0)
+        f = self._external_force_n
+        if direction and f * direction < 0:
+            load = f / lift_divisor              # the motor lifts the load through the screw
+        else:
+            load = f / rad_per_m * back_efficiency   # an aiding load back-drives (0: self-locking)
+        torque = drive + load - viscous * omega
+        omega_new = omega + torque / inertia * dt
         if direction and omega_new * direction < 0:
             omega_new = 0.0                                           # stops at zero; the next step decides
+        v = omega_new / rad_per_m
+        x_new = x + v * dt
         self.omega = omega_new
-        v = self.v = omega_new / rad_per_m
-        x_new = self.x = x + v * dt
+        self.v = v
+        self.x = x_new
+        self.i = i
+        self.integral = integral
+        self.profile = profile
+        self.profile_v = profile_v
+        self.at_limit = at_limit
+        self.saturated = saturated
+        self.following_error = following_error
+        lo, hi = config["position_min"], config["position_max"]
+        inputs = None                           # the inputs before a fault raised below
         if mode == POSITION and following_error and abs(following_error) > config["max_following_error"]:
+            inputs = self._physics_inputs()
             self.raise_fault(t, "FOLLOWING_ERROR", detail=self.pid("max_following_error"), value=following_error)
         if x_new > hi + LIMIT_MARGIN_M or x_new < lo - LIMIT_MARGIN_M:
+            inputs = inputs or self._physics_inputs()
             self._check_limits(t)
         if (omega_new == omega and x_new == x
-                and before == (self.profile, self.profile_v, v, self.at_limit, saturated, following_error)
-                and self._physics_inputs() == inputs):     # (a fault raised above changed the mode: not at rest)
-            di, dintegral = i - i_before, self.integral - integral_before
-            if di == 0.0 and dintegral == 0.0:
-                self._still = inputs                       # a fixed point
-            elif omega == 0.0 and direction and torque * direction < 0.0 and self.saturation_limit is None:
-                self._stalled(t, dt, inputs, di, dintegral, i, i_sp, -torque * direction,
-                              min(imax - 1e-12, headroom))
+                and before == (self.profile, self.profile_v, v, self.at_limit, saturated, following_error)):
+            self._at_rest(t, dt, inputs, i - i_before, self.integral - integral_before, omega, direction, torque,
+                          i, i_sp, min(imax - 1e-12, headroom))
+
+    def _sleep_through(self, t: float, dt: float) -> bool:
+        """Asleep at a fixed point with the same inputs (a STATUS or heartbeat tick of a sleeping drive):
+        the substep would leave the state as it is, or wind a stalled drive up by its constant step (added
+        here up to ``t``).  False when the substep is to be computed (inputs changed, or the wind-up's
+        horizon reached)."""
+        if self._still != self._physics_inputs():
+            return False
+        drift = self._drift
+        if drift is not None:
+            if not t < self._drift_until:
+                return False
+            n = round((t + dt - self._physics_t) / dt) - 1     # :meth:`_catch_up` to t + dt
+            if n > 0:
+                self.i += n * drift[0]
+                self.integral += n * drift[1]
+        self._physics_t = t
+        return True
+
+    def _hold_disabled(self) -> None:
+        """Disabled and stopped: every output to rest, the profile on the carriage."""
+        self.at_limit = False
+        self.following_error = 0.0
+        self.stopping = False
+        self.omega = self.v = 0.0
+        self.i = 0.0
+        self.integral = 0.0
+        self.profile, self.profile_v = self.x, 0.0
+
+    def _velocity_profile(self, x: float, profile_v: float, acc: float, adt: float, dt: float) -> tuple:
+        """Velocity mode: the profile velocity ramped towards the target at the profile acceleration, held at
+        0 at a soft limit; (velocity command, profile velocity, at the limit)."""
+        config = self.config
+        d = self.target - profile_v
+        d = d if d < adt else adt
+        profile_v += d if d > -acc * dt else -acc * dt
+        v_cmd = profile_v
+        if (x >= config["position_max"] and v_cmd > 0) or (x <= config["position_min"] and v_cmd < 0):
+            return 0.0, 0.0, True
+        return v_cmd, profile_v, False
+
+    def _at_rest(self, t: float, dt: float, inputs: tuple | None, di: float, dintegral: float, omega: float,
+                 direction: int, torque: float, i: float, i_sp: float, cap_a: float) -> None:
+        """After a substep that left the carriage, its profile and the flags as they were (the current and
+        the integrator may have moved by ``di`` and ``dintegral``): sleep at a fixed point, or through a
+        stall's steady wind-up (:meth:`_stalled`).  ``inputs``: the inputs before a fault raised in the
+        substep (None: no fault, so unchanged)."""
+        now = self._physics_inputs()
+        if inputs is not None and now != inputs:
+            return                                     # a fault raised above changed the mode: not at rest
+        if di == 0.0 and dintegral == 0.0:
+            self._still = now                          # a fixed point
+        elif (omega == 0.0 and direction and torque * direction < 0.0 and self.saturation_limit is None
+              and _steady_small_drift(di, dintegral)):
+            self._stalled(t, dt, now, di, dintegral, i, i_sp, -torque * direction, cap_a)
 
     def _stalled(self, t: float, dt: float, inputs: tuple, di: float, dintegral: float, i: float, i_sp: float,
                  margin_nm: float, cap_a: float) -> None:
@@ -393,9 +464,7 @@ class DcMotorFirmware(_MotorBase):
         and only the current and the integrator move, by ``di`` and ``dintegral`` per substep.  Sleep for
         half the substeps within which that wind-up could free the carriage (|drive| reaching the load),
         let the current cross zero (the screw would then be back-driven), or reach the integrator's clip
-        or saturation (``cap_a``); not at all when the drift is not yet the steady one or is large."""
-        if max(abs(di), abs(dintegral)) > STALL_DRIFT_MAX_A or abs(di - dintegral) > 1e-6 * abs(dintegral):
-            return
+        or saturation (``cap_a``).  Called only for a steady, small drift (:func:`_steady_small_drift`)."""
         rate = abs(dintegral)
         room = [margin_nm / (self.model.torque_constant_nm_a * abs(di)) if di else math.inf,
                 (cap_a - abs(self.integral)) / rate if rate else math.inf,
@@ -416,10 +485,10 @@ class DcMotorFirmware(_MotorBase):
             self.integral += n * dintegral
 
 
-def _clip(value: float, limit: float) -> float:
-    """``max(-limit, min(limit, value))``, the same result for every float (ties and signed zeros included)."""
-    value = value if value < limit else limit
-    return value if value > -limit else -limit
+def _steady_small_drift(di: float, dintegral: float) -> bool:
+    """Whether a stalled drive's per-substep wind-up (``di`` of the current, ``dintegral`` of the integrator,
+    A) is small enough to sleep through and already the steady one (the current following the integrator)."""
+    return not (max(abs(di), abs(dintegral)) > STALL_DRIFT_MAX_A or abs(di - dintegral) > 1e-6 * abs(dintegral))
 
 
 class StepperFirmware(_MotorBase):
