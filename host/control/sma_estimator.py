@@ -53,9 +53,22 @@ class SmaTemperatureEstimator:
 
     def __init__(self, config: SmaEstimatorConfig | None = None, temperature_c: float | None = None) -> None:
         self.config = config or SmaEstimatorConfig()
+        p = self.config.thermal
+        self._time_constant_s = p.time_constant_s          # the thermal model's constants (frozen params)
+        self._conductance_w_k = p.conductance_w_k
         self.kf = KalmanFilter(dim_x=1, dim_z=1)
         self.kf.H = np.array([[1.0]])
         self.kf.R = np.array([[self.config.sensor_std_c ** 2]])
+        # S is 1 x 1: its inverse is 1 / S, bit for bit what numpy.linalg.inv returns, without LAPACK
+        self.kf.inv = np.reciprocal
+        # the transition, control and process-noise matrices live in the filter and are rewritten in place
+        # only when the interval or the current changes (most control cycles repeat both)
+        self.kf.F, self.kf.B, self.kf.Q = np.array([[1.0]]), np.array([[0.0]]), np.array([[0.0]])
+        self._u = np.array([[0.0]])
+        self._z = np.array([[0.0]])
+        self._model_key: tuple[float, float] | None = None     # (dt, current) the matrices are for
+        self._model_dt: float | None = None                     # dt the transition and drift are for
+        self._rise_k_per_a2 = self._drift_q = 0.0               # b and the drift part of Q of that dt
         self.rejected_count = 0
         self.reset(temperature_c)
 
@@ -76,21 +89,38 @@ class SmaTemperatureEstimator:
 
     def process_variance(self, dt: float, current_a: float) -> float:
         """Q for one interval (K^2), from the documented noise model."""
-        cfg, p = self.config, self.config.thermal
-        a = math.exp(-dt / p.time_constant_s)
-        b = (1.0 - a) * p.resistance_ohm / p.conductance_w_k
-        return (b * current_a ** 2 * cfg.power_rel_std) ** 2 + \
-            cfg.drift_k2_per_s * p.time_constant_s / 2.0 * (1.0 - a * a)
+        a, b, drift_q = self._interval_model(dt)
+        return self._heating_variance(b, current_a) + drift_q
+
+    def _interval_model(self, dt: float) -> tuple[float, float, float]:
+        """(a, b, drift part of Q) of an interval ``dt`` s (the model in the module docstring)."""
+        a = math.exp(-dt / self._time_constant_s)
+        b = (1.0 - a) * self.config.thermal.resistance_ohm / self._conductance_w_k
+        drift_q = self.config.drift_k2_per_s * self._time_constant_s / 2.0 * (1.0 - a * a)
+        return a, b, drift_q
+
+    def _heating_variance(self, b: float, current_a: float) -> float:
+        """Heating-power part of Q (K^2) for the rise coefficient ``b`` and ``current_a``."""
+        return (b * current_a ** 2 * self.config.power_rel_std) ** 2
+
+    def _set_model(self, dt: float, current_a: float) -> None:
+        """Write F, B and Q of (``dt``, ``current_a``) into the filter (unchanged ones are kept)."""
+        kf = self.kf
+        if dt != self._model_dt:
+            a, self._rise_k_per_a2, self._drift_q = self._interval_model(dt)
+            kf.F[0, 0], kf.B[0, 0] = a, self._rise_k_per_a2
+            self._model_dt = dt
+        kf.Q[0, 0] = self._heating_variance(self._rise_k_per_a2, current_a) + self._drift_q
+        self._model_key = (dt, current_a)
 
     def predict(self, dt: float, current_a: float) -> None:
         """Propagate over ``dt`` s with ``current_a`` (rms) held."""
         if dt <= 0:
             return
-        p = self.config.thermal
-        a = math.exp(-dt / p.time_constant_s)
-        b = (1.0 - a) * p.resistance_ohm / p.conductance_w_k
-        self.kf.predict(u=np.array([[current_a ** 2]]), B=np.array([[b]]), F=np.array([[a]]),
-                        Q=np.array([[self.process_variance(dt, current_a)]]))
+        if (dt, current_a) != self._model_key:
+            self._set_model(dt, current_a)
+        self._u[0, 0] = current_a ** 2
+        self.kf.predict(u=self._u)
 
     def update(self, measured_c: float) -> bool:
         """Fuse a measured temperature (degC); False (and counted) if NaN or beyond the gate."""
@@ -103,7 +133,8 @@ class SmaTemperatureEstimator:
         if innovation * innovation > self.config.gate_sigma ** 2 * s:
             self.rejected_count += 1
             return False
-        self.kf.update(np.array([[z - self.config.thermal.ambient_c]]))
+        self._z[0, 0] = z - self.config.thermal.ambient_c
+        self.kf.update(self._z, H=self.kf.H)   # z already (1, 1): H given, filterpy skips reshaping it
         return True
 
     def step(self, t: float, current_a: float, measured_c: float | None = None) -> TemperatureEstimate:

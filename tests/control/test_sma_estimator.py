@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from filterpy.kalman import KalmanFilter
 from scipy.linalg import solve_discrete_are
 
 from host.control.sma_estimator import SmaEstimatorConfig, SmaTemperatureEstimator
@@ -83,3 +84,52 @@ def test_nan_and_gross_outliers_are_rejected_and_counted():
     assert e2.temperature_c == pytest.approx(40.0, abs=0.5)
     with pytest.raises(ValueError, match="backwards"):
         est.step(0.1, 0.0)
+
+
+def _reference_estimates(cfg: SmaEstimatorConfig, temperature_c: float, steps) -> list[tuple]:
+    """The filter written out with filterpy per call: fresh F, B, Q arrays every predict and
+    numpy.linalg.inv for the innovation's inverse (the estimator keeps its matrices and inverts 1 x 1 by
+    reciprocal; both must give the same bits)."""
+    p = cfg.thermal
+    kf = KalmanFilter(dim_x=1, dim_z=1)
+    kf.H, kf.R = np.array([[1.0]]), np.array([[cfg.sensor_std_c ** 2]])
+    kf.inv = np.linalg.inv
+    kf.x, kf.P = np.array([[temperature_c - p.ambient_c]]), np.array([[cfg.initial_std_c ** 2]])
+    out, last_t = [], None
+    for t, current, measured in steps:
+        if last_t is not None and t > last_t:
+            dt = t - last_t
+            a = math.exp(-dt / p.time_constant_s)
+            b = (1.0 - a) * p.resistance_ohm / p.conductance_w_k
+            q = (b * current ** 2 * cfg.power_rel_std) ** 2 + \
+                cfg.drift_k2_per_s * p.time_constant_s / 2.0 * (1.0 - a * a)
+            kf.predict(u=np.array([[current ** 2]]), B=np.array([[b]]), F=np.array([[a]]), Q=np.array([[q]]))
+        last_t = t
+        updated = False
+        if measured is not None and math.isfinite(measured):
+            innovation = measured - (float(kf.x[0, 0]) + p.ambient_c)
+            if innovation ** 2 <= cfg.gate_sigma ** 2 * float(kf.P[0, 0] + kf.R[0, 0]):
+                kf.update(np.array([[measured - p.ambient_c]]))
+                updated = True
+        out.append((float(kf.x[0, 0]) + p.ambient_c, math.sqrt(float(kf.P[0, 0])), updated))
+    return out
+
+
+def test_kept_matrices_and_reciprocal_inverse_give_the_per_call_filter_bit_for_bit():
+    rng = np.random.default_rng(11)
+    cfg = SmaEstimatorConfig(sensor_std_c=0.7, drift_k2_per_s=0.05)
+    steps, t, current, truth = [], 0.0, 0.0, 30.0
+    for k in range(3000):
+        dt = float(rng.choice([0.01, 0.01, 0.01, 0.0123, 0.0]))     # repeated, changed and zero intervals
+        t += dt
+        truth = step_temperature_c(P, truth, current, dt)
+        if k % 97 == 0:
+            current = float(rng.choice([0.0, 0.4, 1.3, 2.0]))
+        measured = None
+        if k % 2:
+            measured = float(rng.choice([truth + rng.normal(0, 0.7), float("nan"), 500.0], p=[0.9, 0.05, 0.05]))
+        steps.append((t, current, measured))
+    est = SmaTemperatureEstimator(cfg, temperature_c=30.0)
+    got = [(e.temperature_c, e.std_c, e.updated) for e in (est.step(*s) for s in steps)]
+    assert got == _reference_estimates(cfg, 30.0, steps)
+    assert sum(u for _, _, u in got) > 1000
