@@ -83,7 +83,23 @@ class EventLog:
             self._fh.close()
 
 
-REPR_CACHE_SIZE = 100_000     # float reprs kept by a signals writer
+REPR_CACHE_SIZE = 100_000     # cells kept per value type by a signals writer
+
+
+def _csv_quoted(cell: str) -> str:
+    """``cell`` as the csv module writes it: quoted (inner quotes doubled) when it holds a comma, a quote or
+    a line break, unchanged otherwise."""
+    if "," in cell or '"' in cell or "\n" in cell or "\r" in cell:
+        return '"' + cell.replace('"', '""') + '"'
+    return cell
+
+
+def _other_cell(v) -> str:
+    """The cell of a value that is not exactly a float, an int, a str or None (a float or str subclass such
+    as numpy.float64, a bool, numpy.int64, ...)."""
+    if isinstance(v, float):
+        return _csv_quoted(repr(v) if math.isfinite(v) else "")
+    return _csv_quoted(str(v))
 
 
 class SignalWriter:
@@ -95,7 +111,10 @@ class SignalWriter:
         self._csv = csv.writer(self._fh)
         self.columns: list[str] | None = None
         self.rows = 0
-        self._reprs: dict[float, str] = {}
+        # the cells of recurring values, one cache per exact type (1, 1.0 and True are one dict key)
+        self._float_cells: dict[float, str] = {}
+        self._int_cells: dict[int, str] = {}
+        self._str_cells: dict[str, str] = {}
         self.flush_every = flush_every
 
     def set_columns(self, columns: list[tuple[str, str]]) -> None:
@@ -103,35 +122,42 @@ class SignalWriter:
         self._csv.writerow(["t_s", *[column_name(c, u) for c, u in columns]])
         self._fh.flush()
 
+    def _bound_caches(self) -> None:
+        """Empty any cell cache grown past ``REPR_CACHE_SIZE`` (a signal that never repeats its values)."""
+        for cache in (self._float_cells, self._int_cells, self._str_cells):
+            if len(cache) > REPR_CACHE_SIZE:
+                cache.clear()
+
     def write(self, t: float, values: dict) -> None:
         """One row: a float's cell is its repr ("" if not finite), anything else as the csv module writes it
         (None empty, str otherwise, quoted when it holds a comma, a quote or a line break).  The row is
-        joined here rather than by the csv module, and the reprs of recurring values are kept: the same
-        bytes, in a fraction of the time (a bench's row has ~150 cells, one row per control cycle)."""
-        reprs = self._reprs
-        if len(reprs) > REPR_CACHE_SIZE:
-            reprs.clear()
+        joined here rather than by the csv module, and the cells of recurring floats, ints and strings are
+        kept: the same bytes, in a fraction of the time (a bench's row has ~150 cells, one row per control
+        cycle)."""
+        self._bound_caches()
+        floats, ints, strs = self._float_cells, self._int_cells, self._str_cells
         cells = [f"{t:.6f}"]
         add = cells.append
         for v in map(values.get, self.columns, repeat("")):
             cls = v.__class__
             if cls is float:
-                cell = reprs.get(v)
+                cell = floats.get(v)
                 if cell is None:
                     cell = repr(v) if -math.inf < v < math.inf else ""
                     if v:                      # 0.0 and -0.0 are one key but two reprs
-                        reprs[v] = cell
-                add(cell)
-                continue
-            if v is None:
-                add("")
-                continue
-            if isinstance(v, float):
-                cell = repr(v) if math.isfinite(v) else ""
+                        floats[v] = cell
+            elif cls is int:
+                cell = ints.get(v)
+                if cell is None:
+                    cell = ints[v] = str(v)    # digits and a sign: never quoted
+            elif cls is str:
+                cell = strs.get(v)
+                if cell is None:
+                    cell = strs[v] = _csv_quoted(v)
+            elif v is None:
+                cell = ""
             else:
-                cell = v if cls is str else str(v)
-            if "," in cell or '"' in cell or "\n" in cell or "\r" in cell:
-                cell = '"' + cell.replace('"', '""') + '"'
+                cell = _other_cell(v)
             add(cell)
         self._fh.write(",".join(cells) + "\r\n")
         self.rows += 1

@@ -42,3 +42,18 @@ def test_rows_have_the_cells_of_the_reference_rendering(tmp_path):
     body = text[text.index("\r\n") + 2:]                 # after the header
     assert body == "".join(reference_line(t, columns, v) for t, v in rows)
     assert w.rows == 4
+
+
+def test_recurring_values_of_equal_hash_but_other_type_keep_their_own_cells(tmp_path):
+    # 1, 1.0 and True are one dict key; 0.0 and -0.0 too: the writer's kept cells must not mix them up
+    columns = ["a.v", "a.w", "a.s"]
+    cycle = [1, 1.0, True, np.int64(1), np.float64(1.0), 0.0, -0.0, 0, False, "1", "a,1", None, 2 ** 70, -7]
+    rows = [(0.01 * k, {"a.v": cycle[k % len(cycle)], "a.w": cycle[(3 * k) % len(cycle)],
+                        "a.s": cycle[(5 * k + 1) % len(cycle)]}) for k in range(3 * len(cycle))]
+    w = SignalWriter(tmp_path / "signals.csv")
+    w.set_columns([(c, "") for c in columns])
+    for t, values in rows:
+        w.write(t, values)
+    w.close()
+    text = (tmp_path / "signals.csv").read_bytes().decode()
+    assert text[text.index("\r\n") + 2:] == "".join(reference_line(t, columns, v) for t, v in rows)
