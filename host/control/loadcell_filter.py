@@ -40,6 +40,7 @@ from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 
 MODELS = ("random_walk", "constant_velocity")
+KEPT_INTERVALS = 64     # distinct intervals whose F and Q a filter keeps (a control loop's take a few values)
 
 
 @dataclass(frozen=True)
@@ -97,8 +98,11 @@ class LoadcellFilter:
         self.kf.H = np.zeros((1, n))
         self.kf.H[0, 0] = 1.0
         self.kf.R = np.array([[self.config.noise_std_n ** 2]])
+        # S is 1 x 1: its inverse is 1 / S, bit for bit what numpy.linalg.inv returns, without LAPACK
+        self.kf.inv = np.reciprocal
         self.counts = {k: 0 for k in ("ok", "nan", "saturated", "outlier", "stuck", "noisy", "none")}
         self._cache: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._built: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -118,13 +122,26 @@ class LoadcellFilter:
     def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         if self._cache is not None and abs(self._cache[0] - dt) <= 1e-9 * dt:   # fixed rate: build once
             return self._cache[1], self._cache[2]
-        q = self.config.process_q
-        if self.kf.dim_x == 1:
-            F, Q = np.array([[1.0]]), np.array([[q * dt]])
-        else:
-            F, Q = np.array([[1.0, dt], [0.0, 1.0]]), Q_continuous_white_noise(dim=2, dt=dt, spectral_density=q)
+        F, Q = self._interval_matrices(dt)
         self._cache = (dt, F, Q)
         return F, Q
+
+    def _interval_matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """F and Q of an interval of exactly ``dt`` s, built once per distinct ``dt`` (a clock in whole
+        microseconds makes a 10 ms loop alternate between a few intervals, e.g. 0.009999 and 0.010001 s)."""
+        kept = self._built.get(dt)
+        if kept is None:
+            if len(self._built) >= KEPT_INTERVALS:
+                self._built.clear()
+            kept = self._built[dt] = self._build_matrices(dt)
+        return kept
+
+    def _build_matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """F and Q of the configured process model over ``dt`` s."""
+        q = self.config.process_q
+        if self.kf.dim_x == 1:
+            return np.array([[1.0]]), np.array([[q * dt]])
+        return np.array([[1.0, dt], [0.0, 1.0]]), Q_continuous_white_noise(dim=2, dt=dt, spectral_density=q)
 
     def _init_on(self, z: float) -> None:
         self.kf.x[:] = 0.0
@@ -139,8 +156,8 @@ class LoadcellFilter:
         if self._t is not None and t < self._t:
             raise ValueError(f"LoadcellFilter.step: time went backwards ({t} < {self._t})")
         if self._t is not None and t > self._t and self._initialised and not self._noisy:
-            F, Q = self._matrices(t - self._t)
-            self.kf.predict(F=F, Q=Q)
+            self.kf.F, self.kf.Q = self._matrices(t - self._t)   # set, not passed: filterpy then skips
+            self.kf.predict()                                      # its scalar-Q check
         self._t = t
         status = self._classify_and_fuse(t, reading_n)
         self.counts[status] += 1
@@ -221,7 +238,7 @@ class LoadcellFilter:
             self._init_on(sum(recent) / len(recent))   # a consistent jump: a real step, restart on it
             self._rejected.clear()
         else:
-            self.kf.update(np.array([[z]]))
+            self.kf.update(np.array([[z]]), H=self.kf.H)   # z already (1, 1): filterpy skips reshaping it
         self._outliers = []
         self._last_fused_t = t
         return "ok"

@@ -166,3 +166,23 @@ def test_bad_config_and_time_are_refused():
     f.step(1.0, 0.1)
     with pytest.raises(ValueError, match="backwards"):
         f.step(0.5, 0.1)
+
+
+@pytest.mark.parametrize("model", ["random_walk", "constant_velocity"])
+def test_kept_interval_matrices_and_reciprocal_inverse_change_no_bit(model):
+    # a clock in whole microseconds: a 10 ms loop alternates 0.009999/0.010001 s, with the odd other interval
+    cfg = LoadcellFilterConfig(model=model, process_q=2000.0, full_scale_n=2000.0)
+    fast, slow = LoadcellFilter(cfg), LoadcellFilter(cfg)
+    slow._interval_matrices = slow._build_matrices      # every interval built afresh
+    slow.kf.inv = np.linalg.inv
+    rng = np.random.default_rng(5)
+    t, force = 0.0, 10.0
+    for k in range(4000):
+        t = round(t + float(rng.choice([0.009999, 0.010001, 0.010001, 0.02, 0.0153])), 6)
+        force += 0.01 * rng.standard_normal() + (5.0 if k % 700 == 0 else 0.0)
+        reading = float(rng.choice([force + cfg.noise_std_n * rng.standard_normal(), math.nan, force + 30.0],
+                                   p=[0.95, 0.025, 0.025]))
+        reading = None if k % 50 == 7 else reading
+        a, b = fast.step(t, reading), slow.step(t, reading)
+        assert a == b and fast.kf.P.tobytes() == slow.kf.P.tobytes(), k
+    assert fast.counts == slow.counts and fast.counts["ok"] > 3000
