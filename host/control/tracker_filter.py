@@ -16,6 +16,8 @@ import numpy as np
 from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 
+KEPT_INTERVALS = 64     # distinct intervals whose F and Q a filter keeps (a control loop's take a few values)
+
 
 @dataclass(frozen=True)
 class TrackerFilterConfig:
@@ -54,6 +56,7 @@ class TrackerFilter:
         self.n = n_markers
         self._filters = []
         self._cache: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._built: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         for _ in range(n_markers):
             kf = KalmanFilter(dim_x=6, dim_z=3)     # [x, y, z, vx, vy, vz]
             kf.H = np.hstack([np.eye(3), np.zeros((3, 3))])
@@ -69,11 +72,26 @@ class TrackerFilter:
     def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         if self._cache is not None and abs(self._cache[0] - dt) <= 1e-9 * dt:   # fixed rate: build once
             return self._cache[1], self._cache[2]
+        F, Q = self._interval_matrices(dt)
+        self._cache = (dt, F, Q)
+        return F, Q
+
+    def _interval_matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """F and Q of an interval of exactly ``dt`` s, built once per distinct ``dt`` (a clock in whole
+        microseconds makes a 10 ms loop alternate between a few intervals, e.g. 0.009999 and 0.010001 s)."""
+        kept = self._built.get(dt)
+        if kept is None:
+            if len(self._built) >= KEPT_INTERVALS:
+                self._built.clear()
+            kept = self._built[dt] = self._build_matrices(dt)
+        return kept
+
+    def _build_matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """F and Q of the constant-velocity model over ``dt`` s."""
         F = np.eye(6)
         F[:3, 3:] = np.eye(3) * dt
         q1 = Q_continuous_white_noise(dim=2, dt=dt, spectral_density=self.config.process_q)
         Q = np.kron(q1, np.eye(3))       # state order [pos(3), vel(3)]
-        self._cache = (dt, F, Q)
         return F, Q
 
     def step(self, t: float, positions_m) -> TrackerEstimate:
@@ -102,7 +120,7 @@ class TrackerFilter:
             if np.any(y * y > cfg.gate_sigma ** 2 * s):
                 rejected[i] = True
                 continue
-            kf.update(z.reshape(3, 1))
+            kf.update(z.reshape(3, 1), H=kf.H)     # z already (3, 1): filterpy skips reshaping it
             self._last_fix[i] = t
         pos = np.array([kf.x[:3, 0] for kf in self._filters])
         std = np.array([math.sqrt(kf.P[0, 0]) for kf in self._filters])

@@ -96,3 +96,22 @@ def test_bad_inputs_are_refused():
     f.step(1.0, [[0, 0, 0]])
     with pytest.raises(ValueError, match="backwards"):
         f.step(0.5, [[0, 0, 0]])
+
+
+def test_kept_interval_matrices_change_no_bit():
+    # a clock in whole microseconds: a 10 ms loop alternates 0.009999/0.010001 s, with the odd other interval
+    fast, slow = TrackerFilter(2), TrackerFilter(2)
+    slow._interval_matrices = slow._build_matrices      # every interval built afresh
+    rng = np.random.default_rng(9)
+    t, truth = 0.0, np.zeros((2, 3))
+    for k in range(1500):
+        t = round(t + float(rng.choice([0.009999, 0.010001, 0.010001, 0.03])), 6)
+        truth += 1e-4 * rng.standard_normal((2, 3))
+        frame = truth + 0.5e-3 * rng.standard_normal((2, 3))
+        if k % 40 == 3:
+            frame[k % 2] = np.nan                          # an occluded marker
+        if k % 90 == 5:
+            frame[0] += 0.05                               # a jump, rejected
+        a, b = fast.step(t, frame), slow.step(t, frame)
+        for name in ("positions_m", "std_m", "valid", "rejected"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), (k, name)
