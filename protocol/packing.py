@@ -53,13 +53,29 @@ class MessagePacker:
         self.mux_name = next(iter(muxes), None)
         self.branches = {v: tuple(_field(s) for s in node["signals"])
                          for v, node in (muxes[self.mux_name].items() if self.mux_name else ())}
+        self._packers: tuple | None = None      # compiled on first use: see _compiled_pack
+        self._unpackers: tuple | None = None
+
+    def _compiled_pack(self) -> tuple:
+        """(root, {mux value: branch}) of ``_pack`` written out as straight-line Python (_compile_pack)."""
+        if self._packers is None:
+            self._packers = (_compile_pack(self.root), {v: _compile_pack(f) for v, f in self.branches.items()})
+        return self._packers
+
+    def _compiled_unpack(self) -> tuple:
+        """(root, {mux value: branch}) of ``_unpack`` written out as straight-line Python (_compile_unpack)."""
+        if self._unpackers is None:
+            self._unpackers = (_compile_unpack(self.root),
+                               {v: _compile_unpack(f) for v, f in self.branches.items()})
+        return self._unpackers
 
     # -- encode --------------------------------------------------------------------------------
     def encode(self, values: dict) -> bytes:
         """Payload of ``values`` (every signal of the message for its multiplexer value, as cantools needs)."""
-        payload = self._pack(self.root, values, 0)
+        root, branches = self._packers or self._compiled_pack()
+        payload = root(values, 0)
         if self.mux_name is not None:
-            payload = self._pack(self.branches[values[self.mux_name]], values, payload)
+            payload = branches[values[self.mux_name]](values, payload)
         return payload.to_bytes(self.length, "little")
 
     @staticmethod
@@ -82,15 +98,16 @@ class MessagePacker:
     # -- decode --------------------------------------------------------------------------------
     def decode(self, data: bytes) -> dict:
         """Signal values of a payload of the message's length (ValueError for an undefined multiplexer value)."""
+        root, branches = self._unpackers or self._compiled_unpack()
         payload = int.from_bytes(data, "little")
         out: dict = {}
-        self._unpack(self.root, payload, out)
+        root(payload, out)
         if self.mux_name is not None:
-            branch = self.branches.get(out[self.mux_name])
+            branch = branches.get(out[self.mux_name])
             if branch is None:
                 raise ValueError(f"expected multiplexer id {' or '.join(map(str, sorted(self.branches)))}, "
                                  f"but got {out[self.mux_name]}")
-            self._unpack(branch, payload, out)
+            branch(payload, out)
         return out
 
     @staticmethod
@@ -107,6 +124,54 @@ class MessagePacker:
                 out[name] = raw * scale + offset
             else:
                 out[name] = conv.raw_to_scaled(raw, False)
+
+
+def _compile_pack(fields: tuple):
+    """``_pack`` specialised to ``fields``: a function (values, payload) -> payload doing the same operations
+    on the same constants (bound by name, so that their types stay cantools' own), field by field."""
+    env: dict = {"_f32_pack": _F32.pack, "_from_bytes": int.from_bytes}
+    lines = ["def pack(values, payload):"]
+    for i, (name, start, mask, _sign, is_float, kind, scale, offset, conv) in enumerate(fields):
+        env[f"name{i}"], env[f"scale{i}"], env[f"offset{i}"], env[f"conv{i}"] = name, scale, offset, conv
+        lines.append(f"    raw = values[name{i}]")
+        if kind == _IDENTITY:
+            if not is_float:
+                lines.append("    raw = round(raw)")
+        elif kind == _LINEAR:
+            lines.append(f"    raw = (raw - offset{i}) / scale{i}")
+            if not is_float:
+                lines.append("    raw = round(raw)")
+        else:
+            lines.append(f"    raw = conv{i}.numeric_scaled_to_raw(raw)")
+        if is_float:
+            lines.append('    raw = _from_bytes(_f32_pack(raw), "little")')
+        lines.append(f"    payload |= (raw & {mask}) << {start}")
+    lines.append("    return payload")
+    exec("\n".join(lines), env)  # noqa: S102 (code built above from the DBC's integer layout only)
+    return env["pack"]
+
+
+def _compile_unpack(fields: tuple):
+    """``_unpack`` specialised to ``fields``: a function (payload, out) filling ``out`` in field order."""
+    env: dict = {"_f32_unpack": _F32.unpack}
+    lines = ["def unpack(payload, out):"]
+    for i, (name, start, mask, sign, is_float, kind, scale, offset, conv) in enumerate(fields):
+        env[f"name{i}"], env[f"scale{i}"], env[f"offset{i}"], env[f"conv{i}"] = name, scale, offset, conv
+        lines.append(f"    raw = (payload >> {start}) & {mask}")
+        if is_float:
+            lines.append('    raw = _f32_unpack(raw.to_bytes(4, "little"))[0]')
+        elif sign:
+            lines.append(f"    if raw & {sign}:")
+            lines.append(f"        raw -= {sign << 1}")
+        if kind == _IDENTITY:
+            lines.append(f"    out[name{i}] = raw")
+        elif kind == _LINEAR:
+            lines.append(f"    out[name{i}] = raw * scale{i} + offset{i}")
+        else:
+            lines.append(f"    out[name{i}] = conv{i}.raw_to_scaled(raw, False)")
+    lines.append("    return None")
+    exec("\n".join(lines), env)  # noqa: S102 (code built above from the DBC's integer layout only)
+    return env["unpack"]
 
 
 def packer_for(message) -> MessagePacker | None:

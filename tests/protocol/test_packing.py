@@ -81,3 +81,30 @@ def test_decode_gives_cantools_values_types_and_order(seed):
                 a, b = got[name], want[name]
                 assert type(a) is type(b), (message.name, name)
                 assert a == b or (a != a and b != b), (message.name, name, a, b)
+
+
+@pytest.mark.parametrize("seed", [5])
+def test_compiled_fields_do_what_the_field_loop_does(seed):
+    """The straight-line pack/unpack functions against MessagePacker._pack/_unpack, field list by field list."""
+    rng = random.Random(seed)
+    for message in MESSAGES:
+        packer = packer_for(message)
+        root, branches = packer._compiled_pack()
+        unroot, unbranches = packer._compiled_unpack()
+        for k in range(4):
+            values = _values(message, rng)
+            fields = packer.root if packer.mux_name is None else packer.root + packer.branches[values[packer.mux_name]]
+            want = packer._pack(fields, values, 0)
+            got = root(values, 0)
+            if packer.mux_name is not None:
+                got = branches[values[packer.mux_name]](values, got)
+            assert got == want, message.name
+            payload = rng.getrandbits(8 * message.length)
+            for fields, compiled in [(packer.root, unroot), *((packer.branches[v], f) for v, f in unbranches.items())]:
+                want_out, got_out = {}, {}
+                packer._unpack(fields, payload, want_out)
+                compiled(payload, got_out)
+                assert list(got_out) == list(want_out), message.name
+                for name, b in want_out.items():
+                    a = got_out[name]
+                    assert type(a) is type(b) and (a == b or (a != a and b != b)), (message.name, name, a, b)
