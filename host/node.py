@@ -24,11 +24,13 @@ heartbeat state changes are reported as events.  Times are the injected clock's 
 """
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable
 
+from host.devices.base import DeviceProxy
 from host.events import NodeEvent
-from protocol.codec import Codec, Frame, get_codec
+from protocol.codec import DECODED_CACHE_SIZE, Codec, Frame, get_codec
 from protocol.errors import ProtocolError
 from protocol.spec import DeviceSpec, load_spec
 from protocol.transport import take_bad_lines
@@ -72,6 +74,9 @@ class HostNode:
         self.last_rx_t: float | None = None
         self.silent = False
         self._events: list[NodeEvent] = []
+        self._routes: dict[tuple[int, bytes], tuple] = {}   # see _decode_and_dispatch
+        self._quiet_until = -math.inf        # see check
+        self._quiet_for: tuple = ()
         self.listeners: list[Callable[[Frame, float], None]] = []
         self.started_t = clock.now()
 
@@ -117,33 +122,73 @@ class HostNode:
         host heartbeat: ``service`` sends it between polls); returns how many were read."""
         n = 0
         real = self.clock.is_real_time
+        recv, clock_now, canopen = self.bus.recv, self.clock.now, self.canopen
+        log_write = None if self.log is None else self.log.write
+        routes, listeners = self._routes, self.listeners
         while n < max_frames:
-            msg = self.bus.recv(timeout=0.0)
+            msg = recv(timeout=0.0)
             if msg is None:
                 break
             n += 1
-            now = self.clock.now()
+            now = clock_now()
             if not msg.timestamp:
                 msg.timestamp = time.time() if real else now
             self.frames_received += 1
             self.last_rx_t = now
-            if self.log is not None:
-                self._log(msg)
+            if log_write is not None:
+                # One bus per log: the channel is dropped (see _log)
+                msg.channel = None
+                log_write(msg)
             if msg.is_error_frame:
                 self._bus_error(msg, now)
                 continue
-            if self.canopen is not None and self.canopen.owns(msg.arbitration_id):
-                for event in self.canopen.on_message(msg, now):
+            if canopen is not None and canopen.owns(msg.arbitration_id):
+                for event in canopen.on_message(msg, now):
                     self._emit(event)
                 continue
-            try:
-                frame = self.codec.decode(msg)
-            except ProtocolError:
-                self.malformed += 1
+            data = msg.data
+            if type(data) is not bytes:
+                data = bytes(data)
+            route = routes.get((msg.arbitration_id, data))
+            if route is None or msg.is_extended_id or msg.is_remote_frame or msg.dlc != len(data):
+                self._decode_and_dispatch(msg, data, now)
                 continue
-            self._dispatch(frame, now)
+            receive, signals, frame = route
+            for event in receive(signals, now):
+                self._emit(event)
+            if listeners:
+                self._tell_listeners(frame, signals, msg.timestamp, now)
         self.malformed += take_bad_lines(self.bus)    # lines a serial (slcan) bus could not parse
         return n
+
+    def _decode_and_dispatch(self, msg, data: bytes, now: float) -> None:
+        """Decode ``msg`` with the codec and dispatch it.  A frame for a bench device is kept in the routes,
+        (identifier, payload) -> (the proxy's receiver of its kind, a private copy of its signals, the frame),
+        so that the same payload again skips the codec (a decode depends on nothing but these bytes)."""
+        try:
+            frame = self.codec.decode(msg)
+        except ProtocolError:
+            self.malformed += 1
+            return
+        proxy = None if frame.device_class == "host" else self._by_address.get((frame.device_class, frame.node))
+        if proxy is None or type(proxy).on_frame is not DeviceProxy.on_frame or msg.is_extended_id \
+                or msg.is_remote_frame or msg.dlc != len(data):
+            self._dispatch(frame, now)
+            return
+        receive, signals = proxy.receiver(frame.kind), dict(frame.signals)
+        if len(self._routes) >= DECODED_CACHE_SIZE:
+            self._routes.clear()
+        self._routes[(msg.arbitration_id, data)] = (receive, signals, frame)
+        for event in receive(signals, now):
+            self._emit(event)
+        for listener in self.listeners:
+            listener(frame, now)
+
+    def _tell_listeners(self, frame: Frame, signals: dict, timestamp: float, t: float) -> None:
+        """The listeners' frame of a routed payload: what ``codec.decode`` gives (fresh signals, this frame's time)."""
+        fresh = Frame(frame.device_class, frame.kind, frame.node, frame.name, dict(signals), timestamp)
+        for listener in self.listeners:
+            listener(fresh, t)
 
     def _bus_error(self, msg, t: float) -> None:
         """A SocketCAN error frame: a bus event (error passive, bus-off, ...), never a malformed frame."""
@@ -225,6 +270,19 @@ class HostNode:
 
     # -- supervision -------------------------------------------------------------------------
     def check(self, now: float) -> None:
+        """Supervision: heartbeat_lost and bus_silence events (rules in the module docstring).
+
+        Every clock time a device was heard at only grows, so the earliest time at which a device not yet
+        lost, or the bus, could cross its limit is known after each full pass; before it (less a margin that
+        covers the rounding of the limits' sums) no event can come and the bus is not silent, so the pass is
+        skipped.  A lost device (it may come back at any time) or a changed factor makes every call a full pass."""
+        if now < self._quiet_until and self._quiet_for == (self.lost_factor, self.silence_s, self.started_t):
+            self.silent = False
+            return
+        self._check_all(now)
+
+    def _check_all(self, now: float) -> None:
+        quiet_until = math.inf
         for proxy in self.proxies.values():
             lost_after = self.lost_factor * proxy.entry.heartbeat_period_s
             seen = proxy.heartbeat_t
@@ -239,11 +297,16 @@ class HostNode:
                 self._emit(NodeEvent(now, "heartbeat_lost", proxy.name,
                                      {"last_heartbeat_t": seen, "last_frame_t": proxy.heard_t,
                                       "limit_s": round(lost_after, 6)}))
+            quiet_until = -math.inf if proxy.lost else min(quiet_until, heard + lost_after, beat + 2 * lost_after)
         rx = self.last_rx_t if self.last_rx_t is not None else self.started_t
         silent = now - rx > self.silence_s
         if silent and not self.silent:
             self._emit(NodeEvent(now, "bus_silence", None, {"silent_for_s": round(now - rx, 6)}))
         self.silent = silent
+        quiet_until = min(quiet_until, rx + self.silence_s)
+        self._quiet_until = quiet_until - (1e-9 + 1e-12 * abs(quiet_until)) if math.isfinite(quiet_until) \
+            else quiet_until
+        self._quiet_for = (self.lost_factor, self.silence_s, self.started_t)
 
     def _emit(self, event: NodeEvent) -> None:
         self._events.append(event)

@@ -6,6 +6,10 @@ import math
 
 from host.events import NodeEvent
 
+_NO_EVENTS = ()
+_RECEIVERS = {"STATUS2": "_take_status2", "HEARTBEAT": "_take_heartbeat", "EMCY": "_take_emcy",
+              "CONFIG_RESP": "_take_config_response"}     # kind -> DeviceProxy method (STATUS: see receiver)
+
 
 class CommandError(ValueError):
     """A command refused on the host before anything was sent; the text names device, signal and limits."""
@@ -46,6 +50,7 @@ class DeviceProxy:
         self._config_responses: dict[int, dict] = {}
         self.last_command: dict | None = None
         self.last_command_t: float | None = None
+        self._columns = ColumnNames(self.name)      # signal -> signals.csv column name, for row()
 
     # -- limits ------------------------------------------------------------------------------
     def param(self, name: str) -> float:
@@ -70,26 +75,56 @@ class DeviceProxy:
 
     # -- frames ------------------------------------------------------------------------------
     def on_frame(self, frame, t: float) -> list:
-        kind, s = frame.kind, frame.signals
-        events: list = []
+        """Take one decoded frame of this device (clock time ``t``); returns the events it raises."""
+        return list(self.receiver(frame.kind)(frame.signals, t))
+
+    def receiver(self, kind: str):
+        """The bound method taking the signals of a ``kind`` frame and its time, returning its events (a
+        sequence): what ``on_frame`` does for that kind.  It never modifies the signals it is given, so the
+        node may hand every frame with the same payload the same dict."""
+        if kind == "STATUS":
+            plain = getattr(self.on_status, "__func__", None) is DeviceProxy.on_status
+            return self._take_plain_status if plain else self._take_status
+        return getattr(self, _RECEIVERS.get(kind, "_take_other"))
+
+    def _take_plain_status(self, s: dict, t: float) -> tuple:
         self.heard_t = t
-        if kind == "HEARTBEAT":
-            events.extend(self._on_heartbeat(s, t))
-        elif kind == "STATUS":
-            self.status = dict(s)
-            self.status_t = t
-            self.on_status(s, t)
-        elif kind == "STATUS2":
-            self.status2 = dict(s)
-        elif kind == "EMCY":
-            fault = self.spec.fault_name(int(s["fault_code"]))
-            self.last_emcy = {"fault": fault, "state": self.spec.state_name(int(s["state"])),
-                              "detail": int(s["detail"]), "value": _finite_or_none(s["value"])}
-            latching = self.spec.faults[fault].latching if fault in self.spec.faults else True
-            events.append(NodeEvent(t, "emcy", self.name, {**self.last_emcy, "latching": latching}))
-        elif kind == "CONFIG_RESP":
-            self._config_responses[int(s["seq"])] = dict(s)
-        return events
+        self.status = dict(s)
+        self.status_t = t
+        return _NO_EVENTS
+
+    def _take_status(self, s: dict, t: float) -> tuple:
+        self.heard_t = t
+        self.status = dict(s)
+        self.status_t = t
+        self.on_status(s, t)
+        return _NO_EVENTS
+
+    def _take_status2(self, s: dict, t: float) -> tuple:
+        self.heard_t = t
+        self.status2 = dict(s)
+        return _NO_EVENTS
+
+    def _take_heartbeat(self, s: dict, t: float) -> list:
+        self.heard_t = t
+        return self._on_heartbeat(s, t)
+
+    def _take_emcy(self, s: dict, t: float) -> list:
+        self.heard_t = t
+        fault = self.spec.fault_name(int(s["fault_code"]))
+        self.last_emcy = {"fault": fault, "state": self.spec.state_name(int(s["state"])),
+                          "detail": int(s["detail"]), "value": _finite_or_none(s["value"])}
+        latching = self.spec.faults[fault].latching if fault in self.spec.faults else True
+        return [NodeEvent(t, "emcy", self.name, {**self.last_emcy, "latching": latching})]
+
+    def _take_config_response(self, s: dict, t: float) -> tuple:
+        self.heard_t = t
+        self._config_responses[int(s["seq"])] = dict(s)
+        return _NO_EVENTS
+
+    def _take_other(self, s: dict, t: float) -> tuple:
+        self.heard_t = t
+        return _NO_EVENTS
 
     def on_status(self, signals: dict, t: float) -> None:
         """Class hook after a STATUS frame."""
@@ -195,12 +230,28 @@ class DeviceProxy:
         return out
 
     def row(self) -> dict:
-        values = {f"{self.name}.state": self.state or ""}
-        for k, v in self.status.items():
-            values[f"{self.name}.{k}"] = v
-        for k, v in self.status2.items():
-            values[f"{self.name}.{k}"] = v
+        """This device's signals.csv values: its state, then its latest STATUS and STATUS2 signals."""
+        column = self._columns
+        if column.prefix != self.name:
+            column = self._columns = ColumnNames(self.name)
+        values = {column["state"]: self.state or ""}
+        status, status2 = self.status, self.status2
+        values.update(zip(map(column.__getitem__, status), status.values()))
+        if status2:
+            values.update(zip(map(column.__getitem__, status2), status2.values()))
         return values
+
+
+class ColumnNames(dict):
+    """signal -> signals.csv column name ``"<device>.<signal>"``, made once per signal on first use."""
+
+    def __init__(self, prefix: str) -> None:
+        super().__init__()
+        self.prefix = prefix
+
+    def __missing__(self, signal: str) -> str:
+        name = self[signal] = f"{self.prefix}.{signal}"
+        return name
 
 
 def _finite_or_none(v) -> float | None:

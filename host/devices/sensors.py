@@ -23,6 +23,7 @@ class TrackerProxy(DeviceProxy):
     def __init__(self, entry, node) -> None:
         super().__init__(entry, node)
         self.markers: dict[int, tuple[float, tuple[float, float, float]]] = {}
+        self._marker_columns: dict = {None: self.name}     # marker -> its x, y, z column names (None: the device)
 
     def on_status(self, s: dict, t: float) -> None:
         if int(s.get("valid", 0)):
@@ -46,9 +47,16 @@ class TrackerProxy(DeviceProxy):
         return out
 
     def row(self) -> dict:
-        values = {f"{self.name}.state": self.state or ""}
-        for m, (_, (x, y, z)) in self.markers.items():
-            values[f"{self.name}.m{m}.x"] = x
-            values[f"{self.name}.m{m}.y"] = y
-            values[f"{self.name}.m{m}.z"] = z
+        """The state, then x, y, z of every marker (in the order markers were first seen)."""
+        name = self.name
+        columns = self._marker_columns
+        if columns.get(None) != name:
+            columns.clear()
+            columns[None] = name
+        values = {f"{name}.state": self.state or ""}
+        for m, (_, xyz) in self.markers.items():
+            keys = columns.get(m)
+            if keys is None:
+                keys = columns[m] = (f"{name}.m{m}.x", f"{name}.m{m}.y", f"{name}.m{m}.z")
+            values.update(zip(keys, xyz))
         return values
