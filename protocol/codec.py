@@ -149,7 +149,10 @@ class Codec:
                                 message=name, signal=sorted(unknown)[0], frame_id=info.message.frame_id)
         for sig, value in signals.items():
             self._check_value(info, sig, value)
-        data = info.message.encode(signals, scaling=True, strict=True)
+        if info.packer is not None and _plain_numbers(signals.values()):
+            data = info.packer.encode(signals)     # cantools' bytes; its strict checks are the ones made above
+        else:
+            data = info.message.encode(signals, scaling=True, strict=True)
         return can.Message(arbitration_id=info.message.frame_id, data=data, is_extended_id=False)
 
     def _check_value(self, info: _MessageInfo, sig: str, value) -> None:
@@ -172,7 +175,14 @@ class Codec:
     # -- decode ------------------------------------------------------------------------------
     def decode(self, msg: can.Message) -> Frame:
         """Decode a received ``can.Message``; raises :class:`ProtocolError` for anything malformed."""
-        return self.decode_raw(msg.arbitration_id, bytes(msg.data), is_extended=msg.is_extended_id,
+        data = bytes(msg.data)
+        if not (msg.is_extended_id or msg.is_remote_frame) and msg.dlc == len(data):
+            hit = self._decoded.get((msg.arbitration_id, data))      # decode_raw's cache, looked up here
+            if hit is not None:
+                info = hit[0]
+                return Frame(info.device_class, info.kind, info.node, info.message.name, dict(hit[1]),
+                             msg.timestamp)
+        return self.decode_raw(msg.arbitration_id, data, is_extended=msg.is_extended_id,
                                is_remote=msg.is_remote_frame, timestamp=msg.timestamp, dlc=msg.dlc)
 
     def decode_raw(self, frame_id: int, data: bytes, *, is_extended: bool = False, is_remote: bool = False,
@@ -222,6 +232,19 @@ class Codec:
             self._decoded.clear()
         self._decoded[(frame_id, data)] = (info, dict(signals))
         return Frame(info.device_class, info.kind, info.node, name, signals, timestamp)
+
+
+def _plain_numbers(values) -> bool:
+    """Every value an int or a float that is finite or NaN: what the codec's own checks leave cantools'
+    strict encode nothing to refuse (an infinite EMCY value, a string or a bool goes to cantools)."""
+    for v in values:
+        t = type(v)
+        if t is float:
+            if v - v != 0.0 and v == v:       # infinite
+                return False
+        elif t is not int:
+            return False
+    return True
 
 
 @lru_cache(maxsize=2)

@@ -59,6 +59,26 @@ def test_round_trip_every_message(where):
     assert checked > 700
 
 
+@pytest.mark.parametrize("where", ["min", "max", "typical"])
+def test_encode_gives_cantools_strict_bytes_and_refusals(where):
+    """The packer behind encode gives what cantools' strict encode gives; what only cantools refuses (an
+    infinite EMCY value) is still refused by it."""
+    for info in _messages():
+        m = info.message
+        for mux in sorted(info.mux_values) if info.mux_name else [None]:
+            sigs = [s for s in m.signals if not s.multiplexer_ids or (mux in s.multiplexer_ids)]
+            values = _values(m, sigs, where)
+            if info.mux_name:
+                values[info.mux_name] = mux
+            got = codec.encode(info.device_class, info.kind, info.node, **values)
+            assert bytes(got.data) == m.encode(values, scaling=True, strict=True), m.name
+    emcy = {"fault_code": 1, "state": 1, "detail": 0}
+    with pytest.raises(Exception) as err:
+        codec.encode("motor", "EMCY", 0, **emcy, value=math.inf)
+    with pytest.raises(type(err.value)):
+        codec.dbc_message("motor", "EMCY", 0).encode({**emcy, "value": math.inf}, scaling=True, strict=True)
+
+
 def test_out_of_range_names_message_and_signal():
     with pytest.raises(ProtocolError) as exc:
         codec.encode("sma", "COMMAND", 3, current_setpoint=7.5, enable=1)
