@@ -30,7 +30,7 @@ from typing import Callable
 
 from host.devices.base import DeviceProxy
 from host.events import NodeEvent
-from protocol.codec import DECODED_CACHE_SIZE, Codec, Frame, get_codec
+from protocol.codec import DECODED_CACHE_SIZE, Codec, Frame, get_codec, new_frame
 from protocol.errors import ProtocolError
 from protocol.spec import DeviceSpec, load_spec
 from protocol.transport import take_bad_lines
@@ -186,7 +186,7 @@ class HostNode:
 
     def _tell_listeners(self, frame: Frame, signals: dict, timestamp: float, t: float) -> None:
         """The listeners' frame of a routed payload: what ``codec.decode`` gives (fresh signals, this frame's time)."""
-        fresh = Frame(frame.device_class, frame.kind, frame.node, frame.name, dict(signals), timestamp)
+        fresh = new_frame(frame.device_class, frame.kind, frame.node, frame.name, dict(signals), timestamp)
         for listener in self.listeners:
             listener(fresh, t)
 

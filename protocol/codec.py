@@ -35,6 +35,19 @@ class Frame:
     timestamp: float = 0.0
 
 
+_new_object = object.__new__
+_set_attribute = object.__setattr__
+
+
+def new_frame(device_class: str, kind: str, node: int, name: str, signals: dict, timestamp: float = 0.0) -> Frame:
+    """``Frame(device_class, kind, node, name, signals, timestamp)``, the same frozen instance, built without
+    the dataclass constructor's one ``object.__setattr__`` call per field (more than half its cost)."""
+    frame = _new_object(Frame)
+    _set_attribute(frame, "__dict__", {"device_class": device_class, "kind": kind, "node": node, "name": name,
+                                       "signals": signals, "timestamp": timestamp})
+    return frame
+
+
 @dataclass(frozen=True)
 class _MessageInfo:
     message: object          # cantools Message
@@ -61,6 +74,7 @@ class Codec:
         # drive's STATUS or a heartbeat repeats the same bytes, which decode to the same values every time
         self._decoded: dict[tuple[int, bytes], tuple[_MessageInfo, dict]] = {}
         self._by_id: dict[int, _MessageInfo] = {}
+        self._in_range: dict[int, object] = {}      # frame id -> compiled limit check (_compile_in_range)
         self._by_key: dict[tuple[str, str, int], _MessageInfo] = {}
         host_names = {v: k for k, v in self.spec.host_ids.items()}
         for m in self.db.messages:
@@ -180,7 +194,7 @@ class Codec:
             hit = self._decoded.get((msg.arbitration_id, data))      # decode_raw's cache, looked up here
             if hit is not None:
                 info = hit[0]
-                return Frame(info.device_class, info.kind, info.node, info.message.name, dict(hit[1]),
+                return new_frame(info.device_class, info.kind, info.node, info.message.name, dict(hit[1]),
                              msg.timestamp)
         return self.decode_raw(msg.arbitration_id, data, is_extended=msg.is_extended_id,
                                is_remote=msg.is_remote_frame, timestamp=msg.timestamp, dlc=msg.dlc)
@@ -196,7 +210,7 @@ class Codec:
             hit = self._decoded.get((frame_id, data))
             if hit is not None:
                 info = hit[0]
-                return Frame(info.device_class, info.kind, info.node, info.message.name, dict(hit[1]), timestamp)
+                return new_frame(info.device_class, info.kind, info.node, info.message.name, dict(hit[1]), timestamp)
         info = self._by_id.get(frame_id)
         if info is None:
             raise ProtocolError("UNKNOWN_ID", "identifier not in bench.dbc", frame_id=frame_id)
@@ -217,6 +231,20 @@ class Codec:
         if info.mux_name is not None and signals.get(info.mux_name) not in info.mux_values:
             raise ProtocolError("OUT_OF_RANGE", f"multiplexer value {signals.get(info.mux_name)} not defined",
                                 message=name, signal=info.mux_name, frame_id=frame_id)
+        in_range = self._in_range.get(frame_id)
+        if in_range is None:
+            in_range = self._in_range[frame_id] = _compile_in_range(info)
+        if not in_range(signals):
+            self._refuse_out_of_range(info, signals, frame_id)
+        if len(self._decoded) >= DECODED_CACHE_SIZE:
+            self._decoded.clear()
+        self._decoded[(frame_id, data)] = (info, dict(signals))
+        return new_frame(info.device_class, info.kind, info.node, name, signals, timestamp)
+
+    @staticmethod
+    def _refuse_out_of_range(info: _MessageInfo, signals: dict, frame_id: int) -> None:
+        """Raise for the first signal outside its limits (NaN only where allowed); return if there is none."""
+        name = info.message.name
         for sig, lo, hi, may_be_nan in info.checks:
             value = signals.get(sig)
             if value is None:
@@ -228,10 +256,24 @@ class Codec:
                 l0, h0 = info.limits[sig]
                 raise ProtocolError(reason, f"received {value:g} outside [{l0:g}, {h0:g}]", message=name,
                                     signal=sig, frame_id=frame_id)
-        if len(self._decoded) >= DECODED_CACHE_SIZE:
-            self._decoded.clear()
-        self._decoded[(frame_id, data)] = (info, dict(signals))
-        return Frame(info.device_class, info.kind, info.node, name, signals, timestamp)
+
+
+def _defer_to_the_loop(signals: dict) -> bool:
+    return False          # a multiplexed message: the signals present vary, Codec._refuse_out_of_range decides
+
+
+def _compile_in_range(info: _MessageInfo):
+    """signals -> True when every signal of a message without multiplexer is within its decode limits
+    (``info.checks``; NaN is never within, so it and anything else goes to ``Codec._refuse_out_of_range``)."""
+    if info.mux_name is not None or not info.checks:
+        return _defer_to_the_loop
+    env: dict = {}
+    terms = []
+    for i, (sig, lo, hi, _nan) in enumerate(info.checks):
+        env[f"sig{i}"], env[f"lo{i}"], env[f"hi{i}"] = sig, lo, hi
+        terms.append(f"lo{i} <= s[sig{i}] <= hi{i}")
+    exec("def in_range(s):\n    return " + " and ".join(terms), env)  # noqa: S102 (names bound above)
+    return env["in_range"]
 
 
 def _plain_numbers(values) -> bool:

@@ -32,15 +32,17 @@ class FrameLog:
         if writer is None:
             raise LogFormatError(f"{self.path}: unsupported log format {self.path.suffix!r} (use .blf or .asc)")
         self._writer = writer(str(self.path))
+        self._on_message = self._writer.on_message_received
         self.count = 0
         self.closed = False
 
     def write(self, msg: can.Message) -> None:
         # python-can's BLF writer turns digits in a channel *name* (e.g. "run-140213") into a 16-bit channel
         # number, which overflows; bench logs carry one bus, so the channel is not recorded.
-        if msg.channel is not None and not isinstance(msg.channel, int):
+        channel = msg.channel
+        if channel is not None and not isinstance(channel, int):
             msg.channel = None
-        self._writer.on_message_received(msg)
+        self._on_message(msg)
         self.count += 1
 
     def close(self) -> None:
