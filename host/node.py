@@ -163,8 +163,9 @@ class HostNode:
 
     def _decode_and_dispatch(self, msg, data: bytes, now: float) -> None:
         """Decode ``msg`` with the codec and dispatch it.  A frame for a bench device is kept in the routes,
-        (identifier, payload) -> (the proxy's receiver of its kind, a private copy of its signals, the frame),
-        so that the same payload again skips the codec (a decode depends on nothing but these bytes)."""
+        (identifier, payload) -> (the proxy's receiver of its kind, a private copy of its signals, a frame
+        naming it for listeners), so that the same payload again skips the codec (a decode depends on
+        nothing but these bytes)."""
         try:
             frame = self.codec.decode(msg)
         except ProtocolError:
@@ -178,7 +179,8 @@ class HostNode:
         receive, signals = proxy.receiver(frame.kind), dict(frame.signals)
         if len(self._routes) >= DECODED_CACHE_SIZE:
             self._routes.clear()
-        self._routes[(msg.arbitration_id, data)] = (receive, signals, frame)
+        template = new_frame(frame.device_class, frame.kind, frame.node, frame.name, signals)   # never handed out
+        self._routes[(msg.arbitration_id, data)] = (receive, signals, template)
         for event in receive(signals, now):
             self._emit(event)
         for listener in self.listeners:
