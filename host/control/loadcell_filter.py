@@ -7,8 +7,8 @@ Noise model (paper 002 rig: Phidgets 1 kg cantilever cell, NAU7802 24-bit ADC at
   +-2 sigma.  Calibrate it from a tared, unloaded record (std of the raw force).
 - process: ``model="random_walk"`` (state F, dF ~ white with intensity ``process_q``, N^2/s), or
   ``model="constant_velocity"`` (state [F, dF/dt], d^2F/dt^2 white with spectral density ``process_q``,
-  N^2/s^3, discretised exactly by filterpy's ``Q_continuous_white_noise``, so any rate 10 Hz-1 kHz
-  gives the same continuous-time filter).
+  N^2/s^3, discretised exactly as filterpy's ``Q_continuous_white_noise`` does (``host.control.white_noise``),
+  so any rate 10 Hz-1 kHz gives the same continuous-time filter).
 
 Nothing unfiltered or unchecked reaches control: every reading is classified
     "ok"         fused,
@@ -36,8 +36,9 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
+
+from host.control.white_noise import constant_velocity_q
 
 MODELS = ("random_walk", "constant_velocity")
 KEPT_INTERVALS = 64     # distinct intervals whose F and Q a filter keeps (a control loop's take a few values)
@@ -141,7 +142,7 @@ class LoadcellFilter:
         q = self.config.process_q
         if self.kf.dim_x == 1:
             return np.array([[1.0]]), np.array([[q * dt]])
-        return np.array([[1.0, dt], [0.0, 1.0]]), Q_continuous_white_noise(dim=2, dt=dt, spectral_density=q)
+        return np.array([[1.0, dt], [0.0, 1.0]]), constant_velocity_q(dt, q)
 
     def _init_on(self, z: float) -> None:
         self.kf.x[:] = 0.0

@@ -2,7 +2,7 @@
 
 Trackers: trakSTAR (paper 000/001, error < 1 mm) and OptiTrack (paper 002, max RMS error 0.105 mm).
 Noise model: white position noise ``noise_std_m`` per axis; marker motion with white acceleration of
-spectral density ``process_q`` (m^2/s^3), discretised exactly (``Q_continuous_white_noise``), so the
+spectral density ``process_q`` (m^2/s^3), discretised exactly (``host.control.white_noise``), so the
 filter is the same at any frame rate.  A missing marker (NaN row: occluded, out of range) is predicted
 only and flagged; after ``stale_s`` without a fix it is invalid, and the next fix restarts it.
 ``MarkerAverager`` gives paper 001's "average of 5 samples" for static captures.
@@ -13,8 +13,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
+
+from host.control.white_noise import constant_velocity_q
 
 KEPT_INTERVALS = 64     # distinct intervals whose F and Q a filter keeps (a control loop's take a few values)
 
@@ -90,7 +91,7 @@ class TrackerFilter:
         """F and Q of the constant-velocity model over ``dt`` s."""
         F = np.eye(6)
         F[:3, 3:] = np.eye(3) * dt
-        q1 = Q_continuous_white_noise(dim=2, dt=dt, spectral_density=self.config.process_q)
+        q1 = constant_velocity_q(dt, self.config.process_q)
         Q = np.kron(q1, np.eye(3))       # state order [pos(3), vel(3)]
         return F, Q
 
