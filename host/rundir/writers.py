@@ -134,7 +134,6 @@ class SignalWriter:
         joined here rather than by the csv module, and the cells of recurring floats, ints and strings are
         kept: the same bytes, in a fraction of the time (a bench's row has ~150 cells, one row per control
         cycle)."""
-        self._bound_caches()
         floats, ints, strs = self._float_cells, self._int_cells, self._str_cells
         cells = [f"{t:.6f}"]
         add = cells.append
@@ -163,6 +162,7 @@ class SignalWriter:
         self.rows += 1
         if self.rows % self.flush_every == 0:
             self._fh.flush()
+            self._bound_caches()
 
     def close(self) -> None:
         if not self._fh.closed:
