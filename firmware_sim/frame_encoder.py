@@ -10,6 +10,13 @@ fields and dictionaries.  It answers None, and leaves ``signals`` as it was, whe
 has something to say: a signal missing or not in the message, or a float value that is not finite (the
 codec's error; ``EMCY.value`` may be NaN and is packed as it is).  Messages with a multiplexer are left
 to the general path.
+
+Payload cache: a message of integer signals with linear scaling maps equal clipped values to equal bytes
+(each signal's raw value is ``round`` of the same arithmetic on equal numbers, whatever their type once
+clipped), so its encoder keeps the payloads it made by those values (a held drive's STATUS2, a heartbeat).  A message
+whose values rarely repeat (a noisy sensor) stops looking them up after a full cache with fewer than one
+hit in five lookups, and tries again every ``REPROBE_CALLS`` frames.  The cache only saves work: the
+bytes are those of packing the values again.
 """
 from __future__ import annotations
 
@@ -19,7 +26,9 @@ import struct
 from protocol.packing import _IDENTITY, _LINEAR, MessagePacker
 
 _F32 = struct.Struct("<f")
-_built: dict = {}          # (packer, kind, limits) -> encoder: devices of a class share their messages' encoders
+CACHE_SIZE = 512            # payloads kept per message (a heartbeat's counter alone has 256)
+REPROBE_CALLS = 8 * CACHE_SIZE
+_built: dict = {}           # (packer, kind, limits) -> encoder: devices of a class share their messages' encoders
 
 
 def frame_encoder(packer, limits: dict | None, kind: str):
@@ -41,27 +50,41 @@ def _generate(packer: MessagePacker, limits: dict | None, kind: str):
     fields = packer.root
     if limits is not None and any(f[0] not in limits for f in fields):
         return None
-    names: dict = {"isfinite": math.isfinite, "pack_f32": _F32.pack, "from_bytes": int.from_bytes}
-    lines = ["def encode(signals):",
-             f"    if len(signals) != {len(fields)}:",
-             "        return None",
-             "    try:"]
+    # equal values give equal bytes only without float32 signals (-0.0 == 0.0) and through the conversions
+    # whose arithmetic is the same for every type of number (cantools' others are its own)
+    cached = all(not f[4] and f[5] in (_IDENTITY, _LINEAR) for f in fields)
+    names: dict = {"isfinite": math.isfinite, "pack_f32": _F32.pack, "from_bytes": int.from_bytes,
+                   "payloads": {}, "caching": True, "hits": 0, "idle_left": 0}
+    lines = ["def encode(signals):"]
+    if cached:
+        lines.append("    global caching, hits, idle_left")
+    lines += [f"    if len(signals) != {len(fields)}:",
+              "        return None",
+              "    try:"]
     lines += [f"        v{k} = signals[{f[0]!r}]" for k, f in enumerate(fields)]
     lines += ["    except KeyError:",
               "        return None"]
     for k, field in enumerate(fields):
-        lines += _clip_lines(k, field[0], limits, kind, names)
+        lines += _clip_lines(k, field, limits, kind, names)
+    if cached:
+        lines += _lookup_lines(len(fields))
     for k, field in enumerate(fields):
         lines += _pack_lines(k, field, names)
-    lines.append(f"    return payload.to_bytes({packer.length}, 'little')")
-    exec(compile("\n".join(lines), f"<frame encoder {packer.message.name}>", "exec"), names)   # noqa: S102
+    lines.append(f"    data = payload.to_bytes({packer.length}, 'little')")
+    if cached:
+        lines += _store_lines()
+    lines.append("    return data")
+    source = "\n".join(lines + _review_lines() if cached else lines)
+    exec(compile(source, f"<frame encoder {packer.message.name}>", "exec"), names)   # noqa: S102
     encode = names["encode"]
-    encode.source = "\n".join(lines)
+    encode.source = source
+    encode.namespace = names          # the cache and its statistics, for tests
     return encode
 
 
-def _clip_lines(k: int, name: str, limits: dict | None, kind: str, names: dict) -> list[str]:
+def _clip_lines(k: int, field: tuple, limits: dict | None, kind: str, names: dict) -> list[str]:
     """Source that clips float ``v{k}`` to its range (``Firmware._clip``: only Python floats are clipped)."""
+    name = field[0]
     may_be_nan = kind == "EMCY" and name == "value"
     lo, hi = limits[name] if limits is not None else (None, None)
     names[f"lo{k}"], names[f"hi{k}"] = lo, hi
@@ -70,14 +93,51 @@ def _clip_lines(k: int, name: str, limits: dict | None, kind: str, names: dict) 
         clip += [f"if v{k} < lo{k}:", f"    v{k} = lo{k}"]
     if hi is not None:
         clip += [f"{'elif' if clip else 'if'} v{k} > hi{k}:", f"    v{k} = hi{k}"]
+    # an integer signal mostly gets ints: one type test skips the float test for them
+    test = f"v{k}.__class__ is not int and isinstance(v{k}, float)" if not field[4] and field[5] == _IDENTITY \
+        else f"isinstance(v{k}, float)"
     if may_be_nan:
         if not clip:
             return []
-        return [f"    if isinstance(v{k}, float) and isfinite(v{k}):"] + ["        " + c for c in clip]
-    return ([f"    if isinstance(v{k}, float):",
+        return [f"    if {test} and isfinite(v{k}):"] + ["        " + c for c in clip]
+    return ([f"    if {test}:",
              f"        if not isfinite(v{k}):",
              "            return None"]
             + ["        " + c for c in clip])
+
+
+def _lookup_lines(count: int) -> list[str]:
+    values = ", ".join(f"v{k}" for k in range(count))
+    return ["    cached = caching",
+            "    if cached:",
+            f"        key = ({values},)",
+            "        data = payloads.get(key)",
+            "        if data is not None:",
+            "            hits += 1",
+            "            return data",
+            "    else:",
+            "        idle_left -= 1",
+            "        if idle_left <= 0:",
+            "            caching = True"]
+
+
+def _store_lines() -> list[str]:
+    return ["    if cached:",
+            f"        if len(payloads) >= {CACHE_SIZE}:",
+            "            review()",
+            "        payloads[key] = data"]
+
+
+def _review_lines() -> list[str]:
+    """``review()``: a full cache is emptied; lookups stop for a while if under a fifth of them hit."""
+    return ["",
+            "def review():",
+            "    global caching, hits, idle_left",
+            "    payloads.clear()",
+            f"    if hits * 4 < {CACHE_SIZE}:",
+            "        caching = False",
+            f"        idle_left = {REPROBE_CALLS}",
+            "    hits = 0"]
 
 
 def _pack_lines(k: int, field: tuple, names: dict) -> list[str]:
@@ -85,14 +145,17 @@ def _pack_lines(k: int, field: tuple, names: dict) -> list[str]:
     _name, start, mask, _sign, is_float, conversion, scale, offset, conv = field
     names[f"scale{k}"], names[f"offset{k}"], names[f"conv{k}"] = scale, offset, conv
     if conversion == _IDENTITY:
-        raw = f"v{k}" if is_float else f"round(v{k})"
+        # round() of an int is the int itself
+        raw = f"v{k}" if is_float else f"(v{k} if v{k}.__class__ is int else round(v{k}))"
     elif conversion == _LINEAR:
-        raw = f"(v{k} - offset{k}) / scale{k}"
+        # x - 0 is x for every number (-0.0 - 0 is -0.0), so a zero offset is left out
+        zero = offset == 0 and math.copysign(1.0, offset) > 0
+        raw = f"v{k} / scale{k}" if zero else f"(v{k} - offset{k}) / scale{k}"
         if not is_float:
             raw = f"round({raw})"
     else:
         raw = f"conv{k}.numeric_scaled_to_raw(v{k})"
     if is_float:
         raw = f"from_bytes(pack_f32({raw}), 'little')"
-    term = f"(({raw}) & {mask}) << {start}"
+    term = f"({raw}) & {mask}" if start == 0 else f"(({raw}) & {mask}) << {start}"
     return [f"    payload = {term}" if k == 0 else f"    payload |= {term}"]

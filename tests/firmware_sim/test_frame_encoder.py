@@ -104,6 +104,57 @@ def test_every_device_message_encodes_as_the_general_path(devices):
     assert checked > 10000 and fell_back > 100
 
 
+def _pool(lo, hi) -> list:
+    """A few values, repeated: equal numbers of several types, on, inside and beyond the limits."""
+    lo = -1e4 if lo is None else lo
+    hi = 1e4 if hi is None else hi
+    mid = (lo + hi) / 2
+    return [lo, hi, float(lo), float(hi), 0, 0.0, -0.0, 1, 1.0, True, np.float64(1.0), mid, np.float64(mid),
+            round(mid), float(round(mid)), hi + 1, float(hi + 1), lo - 1, float(lo - 1), 2 * hi + 7, 2.5, 3.5]
+
+
+def test_repeated_values_give_the_bytes_of_packing_them_again(devices):
+    """Values drawn from small pools, so that the payload cache answers most of them."""
+    rng = random.Random(11)
+    cached = 0
+    for fw in devices:
+        for kind in KINDS:
+            if kind not in fw._limits:
+                continue
+            packer = fw.codec.packer(fw.device_class, kind, fw.node)
+            limits = fw._limits[kind]
+            encode = frame_encoder(packer, limits, kind)
+            pools = {f[0]: _pool(*limits[f[0]]) for f in packer.root}
+            encode.namespace["payloads"].clear()
+            encode.namespace.update(caching=True, hits=0)
+            for _ in range(400):
+                signals = {name: rng.choice(pool[:6]) if rng.random() < 0.7 else rng.choice(pool)
+                           for name, pool in pools.items()}
+                got = _fast(encode, signals)
+                if got is not None:
+                    assert got == _general(fw, kind, signals, packer), (fw.device_class, kind, signals)
+            cached += encode.namespace["hits"]
+    assert cached > 1000
+
+
+def test_a_message_whose_values_do_not_repeat_stops_and_resumes_its_lookups(devices):
+    from firmware_sim.frame_encoder import CACHE_SIZE, REPROBE_CALLS
+
+    fw = next(d for d in devices if d.device_class == "daq")
+    packer = fw.codec.packer("daq", "STATUS", fw.node)
+    encode = frame_encoder(packer, fw._limits["STATUS"], "STATUS")
+    space = encode.namespace
+    space["payloads"].clear()
+    space.update(caching=True, hits=0)
+    rng = random.Random(3)
+    states = []
+    for _ in range(CACHE_SIZE + REPROBE_CALLS + 10):
+        signals = {f"ai{i}": rng.uniform(-10.0, 10.0) for i in range(4)}
+        assert encode(dict(signals)) == _general(fw, "STATUS", signals, packer)
+        states.append(space["caching"])
+    assert states[0] and not states[CACHE_SIZE + 5] and states[-1]
+
+
 def test_missing_and_unknown_signals_are_left_to_the_general_path(devices):
     fw = next(d for d in devices if d.device_class == "loadcell")
     packer = fw.codec.packer("loadcell", "STATUS", fw.node)
@@ -161,3 +212,23 @@ def test_a_new_frame_has_every_field_of_the_constructor(data):
         assert getattr(got, name) == getattr(want, name), name
         assert type(getattr(got, name)) is type(getattr(want, name)), name
     assert got.equals(want)
+
+
+def test_offsets_and_float32_signals_of_other_messages_pack_as_the_packer_does():
+    """A message unlike bench.dbc's device messages: offsets, a signed field, a float32 signal."""
+    from cantools.database.can import Message, Signal
+    from cantools.database.conversion import BaseConversion
+
+    from protocol.packing import packer_for
+
+    signals = [Signal("a", 0, 16, is_signed=True, conversion=BaseConversion.factory(0.01, -3.5)),
+               Signal("b", 16, 8, conversion=BaseConversion.factory(1, 0)),
+               Signal("c", 24, 32, conversion=BaseConversion.factory(1, 0, is_float=True)),
+               Signal("d", 56, 8, conversion=BaseConversion.factory(0.5, 0.25))]
+    packer = packer_for(Message(0x321, "OTHER", 8, signals, strict=False))
+    encode = frame_encoder(packer, {s.name: (None, None) for s in signals}, "OTHER")
+    rng = random.Random(2)
+    for _ in range(3000):
+        values = {"a": rng.uniform(-300.0, 300.0), "b": rng.randint(0, 255),
+                  "c": rng.choice((rng.uniform(-1e6, 1e6), -0.0, 0.0, 1)), "d": rng.uniform(0.25, 120.0)}
+        assert encode(dict(values)) == packer.encode(values), values
