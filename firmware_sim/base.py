@@ -53,6 +53,8 @@ class Firmware:
         self.model = model                      # validated [devices.model] values (firmware_sim.params)
         self.cls = spec.classes[self.device_class]
         self.S = spec.states
+        self._boot_state = self.S["BOOT"]               # the two states tick and next_wake test every time
+        self._operational_state = self.S["OPERATIONAL"]
         self.F = {name: f.code for name, f in spec.faults.items()}
         self.outbox: list = []
         self.rx_errors = 0
@@ -262,13 +264,13 @@ class Firmware:
     # -- time ----------------------------------------------------------------------------------
     def tick(self, t: float, dt: float) -> None:
         """Advance to ``t`` (one simulator substep of ``dt``): physics, watchdog, periodic frames."""
-        if self.state == self.S["BOOT"]:
+        if self.state == self._boot_state:
             if t - self.boot_t >= BOOT_TIME_S - 1e-12:
                 self._finish_boot(t)
             else:
                 return
         self.physics(t, dt)
-        if self.state == self.S["OPERATIONAL"] and t - self.last_host_t > self.config["watchdog_timeout"]:
+        if self.state == self._operational_state and t - self.last_host_t > self.config["watchdog_timeout"]:
             self.raise_fault(t, "WATCHDOG", value=t - self.last_host_t)
         if t >= self.next_status_t - 1e-9:
             self.next_status_t = _next(self.next_status_t, self.config["status_period"], t)
@@ -285,14 +287,22 @@ class Firmware:
         booting, physics, watchdog, STATUS, HEARTBEAT), provided nothing reaches the device meanwhile.  The
         simulator skips the substeps before it and asks again after every frame or fault event addressed to
         the device.  Waking early is always safe (a tick with nothing due does nothing)."""
-        if self.state == self.S["BOOT"]:
+        if self.state == self._boot_state:
             return self.boot_t + BOOT_TIME_S
-        due = self.physics_wake(t)
-        if due <= t:
-            return due                       # moving: the next substep in any case
-        due = min(self.next_status_t, self.next_hb_t, due)
-        if self.state == self.S["OPERATIONAL"]:
-            due = min(due, self.last_host_t + self.config["watchdog_timeout"])
+        physics_due = self.physics_wake(t)
+        if physics_due <= t:
+            return physics_due               # moving: the next substep in any case
+        # min(next_status_t, next_hb_t, physics_due), then min(due, watchdog): min keeps its first
+        # argument unless a later one is smaller, as these tests do (NaNs included)
+        due = self.next_status_t
+        if self.next_hb_t < due:
+            due = self.next_hb_t
+        if physics_due < due:
+            due = physics_due
+        if self.state == self._operational_state:
+            watchdog_due = self.last_host_t + self.config["watchdog_timeout"]
+            if watchdog_due < due:
+                due = watchdog_due
         return due
 
     def physics_wake(self, t: float) -> float:

@@ -78,6 +78,9 @@ class Simulator:
         # driver's settled current): woken before every plant update that reads them
         self._read_by_plant = [fw for fw in self._actuators
                                if fw in self._scheduled and getattr(fw, "catches_up", False)]
+        # what _tick_all walks: each device with whether the simulator schedules it
+        self._actuator_plan = [(fw, fw in self._scheduled) for fw in self._actuators]
+        self._sensor_plan = [(fw, fw in self._scheduled) for fw in self._sensors]
         self.plant = make_plant(bench, self.devices)
         self.faults: FaultPlan = plan_from(faults, bench, {n: fw.device_class for n, fw in self.devices.items()})
         self._events = list(self.faults.events)
@@ -191,27 +194,30 @@ class Simulator:
 
     def _substep(self, t: float, plant: bool = True) -> None:
         self.t = t
-        rel = self._fault_time(t)
-        while self._events and self._events[0].t <= rel + 1e-12:
-            self._apply_event(self._events.pop(0), t)
-        while self._pending and self._pending[0][0] <= t + 1e-12:
-            self._dispatch(self._pending.popleft()[1], t)
+        if self._events:
+            rel = self._fault_time(t)
+            while self._events and self._events[0].t <= rel + 1e-12:
+                self._apply_event(self._events.pop(0), t)
+        pending = self._pending
+        while pending and pending[0][0] <= t + 1e-12:
+            self._dispatch(pending.popleft()[1], t)
         if plant and self._read_by_plant and self.plant.due(t):
             for fw in self._read_by_plant:
                 fw.wake_t = -math.inf
-        self._tick_all(self._actuators, t)
+        self._tick_all(self._actuator_plan, t)
         if plant:
             self.plant.update(t)
-        self._tick_all(self._sensors, t)
+        self._tick_all(self._sensor_plan, t)
         self._flush(t)
 
-    def _tick_all(self, devices: list, t: float) -> None:
-        """Tick every device that is due at ``t`` (all of them with ``stepping="substep"``)."""
-        dt, scheduled, soon = self.dt, self._scheduled, t + WAKE_MARGIN_S
-        for fw in devices:
+    def _tick_all(self, plan: list, t: float) -> None:
+        """Tick every device of ``plan`` ((device, scheduled) pairs) that is due at ``t`` (all of them with
+        ``stepping="substep"``); a scheduled device then says when it is due next."""
+        dt, soon = self.dt, t + WAKE_MARGIN_S
+        for fw, scheduled in plan:
             if fw.wake_t <= soon:
                 fw.tick(t, dt)
-                if fw in scheduled:
+                if scheduled:
                     fw.wake_t = fw.next_wake(t)
 
     def _fault_time(self, t: float) -> float:
