@@ -69,8 +69,9 @@ class DaqFirmware(Firmware):
             self.raise_fault(t, "SENSOR", detail=int(np.argmax(~np.isfinite(v))), value=float("nan"))
             v = self._last
         self._last = v
-        self._queue(t, "STATUS", **{f"ai{i}": float(v[i]) for i in range(4)})
-        self._queue(t, "STATUS2", **{f"ai{i + 4}": float(v[i + 4]) for i in range(4)})
+        ai = np.asarray(v, dtype=float).tolist()       # Python floats: float(v[i]) of each input
+        self._queue(t, "STATUS", ai0=ai[0], ai1=ai[1], ai2=ai[2], ai3=ai[3])
+        self._queue(t, "STATUS2", ai4=ai[4], ai5=ai[5], ai6=ai[6], ai7=ai[7])
 
     def describe(self) -> dict:
         return {**super().describe(), "ai_true_v": self.ai_true_v.tolist(), "ao_v": self.ao_v.tolist()}

@@ -46,10 +46,11 @@ class TrackerFirmware(Firmware):
             return
         pts = self.markers_true + self.rng.normal(0.0, self.model.noise_m, self.markers_true.shape)
         pts = self.sensor.apply(pts, self.rng)
-        for k in range(pts.shape[0]):
-            p = pts[k]
-            valid = bool(np.all(np.isfinite(p)) and np.all(np.abs(p) < 3.2))
-            x, y, z = (float(c) for c in p) if valid else (0.0, 0.0, 0.0)
+        for k, (x, y, z) in enumerate(np.asarray(pts, dtype=float).tolist()):     # Python floats, row by row
+            valid = (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+                     and abs(x) < 3.2 and abs(y) < 3.2 and abs(z) < 3.2)
+            if not valid:
+                x = y = z = 0.0
             self._queue(t, "STATUS", marker=k, valid=int(valid), x=x, y=y, z=z)
 
     def describe(self) -> dict:
