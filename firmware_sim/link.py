@@ -8,8 +8,8 @@ What python-can's ``virtual`` interface does for the same pair, without its per-
 other as a new ``can.Message`` with the same fields (slot by slot, the payload shared: senders never change
 a frame after sending it), marked ``is_rx`` and stamped with the wall clock unless the sender's ``preserve_timestamps``
 is set, as python-can does.  A sender's own frames are not echoed back.  A sender that lets go of its frames
-(the simulator, whose queued frames are built for one send) may ``hand_over`` them instead: the frame object
-itself arrives, with the fields ``send`` gives its copy, and no second object is made.
+(the simulator, whose queued frames are built for one send) may ``hand_over`` a list of them instead: the
+frame objects themselves arrive, with the fields ``send`` gives its copy, and no second object is made.
 """
 from __future__ import annotations
 
@@ -53,16 +53,20 @@ class LinkEndpoint:
             with self._ready:
                 self._ready.notify_all()
 
-    def hand_over(self, msg: can.Message) -> None:
-        """``send`` for a frame its sender will not touch again: the frame itself goes to the peer, marked
-        ``is_rx``, on this channel, stamped as ``send`` stamps its copy (every other field as it is)."""
+    def hand_over(self, frames: list) -> None:
+        """``send`` of each of ``frames`` (in order) that its sender will not touch again: the frames
+        themselves go to the peer, marked ``is_rx``, on this channel, stamped as ``send`` stamps its copy
+        (every other field as it is)."""
         if self._closed:
             raise can.CanOperationError(f"link {self.channel}: endpoint is shut down")
-        if not self.preserve_timestamps:
-            msg.timestamp = time.time()
-        msg.channel = self.channel
-        msg.is_rx = True
-        self._outbox.append(msg)
+        channel = self.channel
+        now = None if self.preserve_timestamps else time.time()
+        for msg in frames:
+            if now is not None:
+                msg.timestamp = now
+            msg.channel = channel
+            msg.is_rx = True
+        self._outbox.extend(frames)
         if self.peer._waiting:
             with self._ready:
                 self._ready.notify_all()

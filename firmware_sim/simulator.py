@@ -271,21 +271,22 @@ class Simulator:
                     self._send(msg, t)
 
     def _send_now(self, out: list, t: float) -> None:
-        """:meth:`_send` of each frame of ``out`` at ``t``; a bus that can take the frames themselves
-        (``firmware_sim.link``'s ``hand_over``) gets them without a copy when no log needs them after."""
-        log = self.log
-        bus = self.bus
-        send = bus.send if log is not None else getattr(bus, "hand_over", bus.send)
+        """:meth:`_send` of each frame of ``out`` at ``t``.  A bus that can take the frames themselves
+        (``firmware_sim.link``'s ``hand_over``) gets the list at once, when no log needs them after (its
+        only refusal, a shut-down endpoint, refuses every frame)."""
         for msg in out:
             msg.timestamp = t
+        hand_over = getattr(self.bus, "hand_over", None) if self.log is None else None
+        if hand_over is not None:
             try:
-                send(msg)
-            except Exception:     # a full socket buffer / closed bus: count, keep simulating
-                self.send_errors += 1
-                continue
-            self.frames_sent += 1
-            if log is not None:
-                log.write(msg)
+                hand_over(out)
+            except Exception:     # a closed bus: count, keep simulating
+                self.send_errors += len(out)
+                return
+            self.frames_sent += len(out)
+            return
+        for msg in out:
+            self._send(msg, t)
 
     def _send(self, msg, t: float) -> None:
         msg.timestamp = t

@@ -65,23 +65,54 @@ def test_a_shut_down_endpoint_refuses_to_send():
 
 
 @pytest.mark.parametrize("preserve", [True, False])
-def test_a_handed_over_frame_arrives_as_send_delivers_its_copy(preserve):
+def test_handed_over_frames_arrive_as_send_delivers_its_copies(preserve):
     a, b = link_pair(f"link-test-hand-over-{preserve}")
     a.preserve_timestamps = preserve
-    for data, ext in ((b"\x01\x02\x03", False), (b"", False), (bytes(range(8)), True)):
-        sent = can.Message(arbitration_id=0x2B4, data=data, is_extended_id=ext, timestamp=7.5, is_rx=False)
-        given = can.Message(arbitration_id=0x2B4, data=data, is_extended_id=ext, timestamp=7.5, is_rx=False)
-        a.send(sent)
-        before = time.time()
-        a.hand_over(given)
-        copy, got = b.recv(0.0), b.recv(0.0)
-        assert got is given and a.recv(0.0) is None and b.recv(0.0) is None     # the frame itself, no echo
+    payloads = ((b"\x01\x02\x03", False), (b"", False), (bytes(range(8)), True))
+    sent = [can.Message(arbitration_id=0x2B4 + k, data=d, is_extended_id=e, timestamp=7.5 + k, is_rx=False)
+            for k, (d, e) in enumerate(payloads)]
+    given = [can.Message(arbitration_id=0x2B4 + k, data=d, is_extended_id=e, timestamp=7.5 + k, is_rx=False)
+             for k, (d, e) in enumerate(payloads)]
+    for msg in sent:
+        a.send(msg)
+    before = time.time()
+    a.hand_over(given)
+    copies = [b.recv(0.0) for _ in sent]
+    got = [b.recv(0.0) for _ in given]
+    assert a.recv(0.0) is None and b.recv(0.0) is None                 # no echo, nothing more
+    assert all(g is m for g, m in zip(got, given))                      # the frames themselves, in order
+    for copy, frame in zip(copies, got):
         for f in FIELDS + ("channel", "data"):
-            assert getattr(got, f) == getattr(copy, f), f
+            assert getattr(frame, f) == getattr(copy, f), f
         if preserve:
-            assert got.timestamp == copy.timestamp == 7.5
+            assert frame.timestamp == copy.timestamp
         else:
-            assert before <= got.timestamp <= time.time()
+            assert before <= frame.timestamp <= time.time()
     a.shutdown()
     with pytest.raises(can.CanOperationError, match="shut down"):
-        a.hand_over(can.Message(arbitration_id=1, data=b"", is_extended_id=False))
+        a.hand_over([can.Message(arbitration_id=1, data=b"", is_extended_id=False)])
+
+
+def test_the_simulator_hands_its_frames_over_and_counts_those_a_shut_down_link_refuses():
+    from firmware_sim.simulator import Simulator
+    from protocol.bench_file import parse_bench
+    from protocol.clock import SimClock
+    from protocol.tomlfile import TomlFile
+
+    text = '[bench]\nname = "one"\nrobot = "none"\n[[devices]]\nname = "lc"\nclass = "loadcell"\nnode = 0\n' \
+           'role = "tension:0"\n'
+    sim_bus, host_bus = link_pair("link-test-simulator")
+    clock = SimClock()
+    sim = Simulator(parse_bench(TomlFile.parse(text, "one.toml")), sim_bus, clock, seed=0)
+    clock.advance(0.5)
+    sim.step_until(0.5)
+    frames = []
+    while (m := host_bus.recv(0.0)) is not None:
+        frames.append(m)
+    assert len(frames) == sim.frames_sent > 10 and sim.send_errors == 0
+    assert all(m.channel == "link-test-simulator" and m.is_rx for m in frames)
+    assert [m.timestamp for m in frames] == sorted(m.timestamp for m in frames)
+    sim_bus.shutdown()
+    clock.advance(0.5)
+    sim.step_until(1.0)
+    assert sim.send_errors > 10 and sim.frames_sent == len(frames) and host_bus.recv(0.0) is None
