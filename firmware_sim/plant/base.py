@@ -83,7 +83,7 @@ class Plant:
         self._next_solve_t = t + self.solve_period_s
         inputs = np.concatenate([np.atleast_1d(np.asarray(self.read_inputs(), float)), self.external_load_n])
         if (self._inputs is None or self.solution is None or not self.settled
-                or np.max(np.abs(inputs - self._inputs)) > self.change_tolerance):
+                or np.abs(inputs - self._inputs).max() > self.change_tolerance):   # np.max's reduction, unwrapped
             self.solution = self.solve(inputs[:-3], self.external_load_n, self.solution)
             self.solves += 1
             self._inputs = inputs
