@@ -78,6 +78,9 @@ class Simulator:
         # driver's settled current): woken before every plant update that reads them
         self._read_by_plant = [fw for fw in self._actuators
                                if fw in self._scheduled and getattr(fw, "catches_up", False)]
+        # what _tick_all walks: each device with whether the simulator schedules it
+        self._actuator_plan = [(fw, fw in self._scheduled) for fw in self._actuators]
+        self._sensor_plan = [(fw, fw in self._scheduled) for fw in self._sensors]
         self.plant = make_plant(bench, self.devices)
         self.faults: FaultPlan = plan_from(faults, bench, {n: fw.device_class for n, fw in self.devices.items()})
         self._events = list(self.faults.events)
@@ -191,27 +194,30 @@ class Simulator:
 
     def _substep(self, t: float, plant: bool = True) -> None:
         self.t = t
-        rel = self._fault_time(t)
-        while self._events and self._events[0].t <= rel + 1e-12:
-            self._apply_event(self._events.pop(0), t)
-        while self._pending and self._pending[0][0] <= t + 1e-12:
-            self._dispatch(self._pending.popleft()[1], t)
+        if self._events:
+            rel = self._fault_time(t)
+            while self._events and self._events[0].t <= rel + 1e-12:
+                self._apply_event(self._events.pop(0), t)
+        pending = self._pending
+        while pending and pending[0][0] <= t + 1e-12:
+            self._dispatch(pending.popleft()[1], t)
         if plant and self._read_by_plant and self.plant.due(t):
             for fw in self._read_by_plant:
                 fw.wake_t = -math.inf
-        self._tick_all(self._actuators, t)
+        self._tick_all(self._actuator_plan, t)
         if plant:
             self.plant.update(t)
-        self._tick_all(self._sensors, t)
+        self._tick_all(self._sensor_plan, t)
         self._flush(t)
 
-    def _tick_all(self, devices: list, t: float) -> None:
-        """Tick every device that is due at ``t`` (all of them with ``stepping="substep"``)."""
-        dt, scheduled, soon = self.dt, self._scheduled, t + WAKE_MARGIN_S
-        for fw in devices:
+    def _tick_all(self, plan: list, t: float) -> None:
+        """Tick every device of ``plan`` ((device, scheduled) pairs) that is due at ``t`` (all of them with
+        ``stepping="substep"``); a scheduled device then says when it is due next."""
+        dt, soon = self.dt, t + WAKE_MARGIN_S
+        for fw, scheduled in plan:
             if fw.wake_t <= soon:
                 fw.tick(t, dt)
-                if fw in scheduled:
+                if scheduled:
                     fw.wake_t = fw.next_wake(t)
 
     def _fault_time(self, t: float) -> float:
@@ -265,21 +271,22 @@ class Simulator:
                     self._send(msg, t)
 
     def _send_now(self, out: list, t: float) -> None:
-        """:meth:`_send` of each frame of ``out`` at ``t``; a bus that can take the frames themselves
-        (``firmware_sim.link``'s ``hand_over``) gets them without a copy when no log needs them after."""
-        log = self.log
-        bus = self.bus
-        send = bus.send if log is not None else getattr(bus, "hand_over", bus.send)
+        """:meth:`_send` of each frame of ``out`` at ``t``.  A bus that can take the frames themselves
+        (``firmware_sim.link``'s ``hand_over``) gets the list at once, when no log needs them after (its
+        only refusal, a shut-down endpoint, refuses every frame)."""
         for msg in out:
             msg.timestamp = t
+        hand_over = getattr(self.bus, "hand_over", None) if self.log is None else None
+        if hand_over is not None:
             try:
-                send(msg)
-            except Exception:     # a full socket buffer / closed bus: count, keep simulating
-                self.send_errors += 1
-                continue
-            self.frames_sent += 1
-            if log is not None:
-                log.write(msg)
+                hand_over(out)
+            except Exception:     # a closed bus: count, keep simulating
+                self.send_errors += len(out)
+                return
+            self.frames_sent += len(out)
+            return
+        for msg in out:
+            self._send(msg, t)
 
     def _send(self, msg, t: float) -> None:
         msg.timestamp = t
