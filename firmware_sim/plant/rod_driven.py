@@ -66,6 +66,7 @@ class RodDrivenPlant(Plant):
         E = self.youngs_pa
         self.EI = [E * (self.backbone_i_m4 + 6 * self.rod_i_m4), E * (self.backbone_i_m4 + 3 * self.rod_i_m4)]
         self._model = None
+        self._constants = None            # see _model_constants
         self._lock_ref = None
         self._last_model_solve = None     # (arguments, solution) of the last converged model solve
         if self.solver == "model":
@@ -128,23 +129,14 @@ class RodDrivenPlant(Plant):
         own lock chain (G_T(T), Eq. 17, Eq. 22); the lock reference is frozen when a module's friction
         switches on (the model's time-stepping recipe).  Slider positions that break Eq. (6) are projected
         onto it and the mismatch loads the rods through the series compliance, as in the stand-in."""
-        from models.rod_driven import InputError, RodDrivenInputs, sma_lock, solve, unloaded_lock_reference
-        from models.rod_driven.model import assemble
+        from models.rod_driven import InputError, RodDrivenInputs, solve, unloaded_lock_reference
 
         robot = self._robot()
-        D = np.array(inputs[:6], float).reshape(2, 3)
-        red = assemble(robot).redundancy
-        mismatch = np.zeros(2)
-        for u in range(2):
-            want = red[u, 0] * D[u, 0] + red[u, 1] * D[u, 1]
-            mismatch[u] = D[u, 2] - want
-            D[u, 2] = want
-        g0 = sma_lock.shear_modulus_pa(robot, robot.sma_thermal.ambient_c)
-        gain = 2.0 * robot.friction_coefficient * math.cos(robot.winding_angle_rad) * robot.lever_ratio
-        friction = np.array([gain * robot.sma_extension_m * sma_lock.spring_rate_n_m(
-            robot, max(0.0, sma_lock.shear_modulus_pa(robot, T) - g0)) for T in inputs[6:8]])
-        base = dict(displacements_m=tuple(D.reshape(6)), tip_force_n=tuple(float(f) for f in tip_force))
-        if np.any(friction > 0):
+        sliders = np.asarray(inputs[:6], dtype=float).tolist()
+        d, mismatch = self._projected_displacements(sliders)
+        friction = np.array(self._clamp_friction(inputs[6:8]))
+        base = dict(displacements_m=tuple(d), tip_force_n=tuple(map(float, tip_force)))
+        if friction[0] > 0 or friction[1] > 0:
             if self._lock_ref is None:
                 self._lock_ref = unloaded_lock_reference(robot, RodDrivenInputs(**base))
             args = RodDrivenInputs(**base, lock_friction_n=tuple(friction), lock_reference=self._lock_ref)
@@ -153,7 +145,7 @@ class RodDrivenPlant(Plant):
             args = RodDrivenInputs(**base, lock_friction_n=(0.0, 0.0))
         # the model's own arguments as they were at the last converged solve (an SMA temperature that moved
         # outside the austenite ramp, a current that changed nothing): the same equilibrium, no solve
-        key = (tuple(inputs[:6]), base["tip_force_n"], tuple(friction),
+        key = (tuple(sliders), base["tip_force_n"], tuple(friction.tolist()),
                None if self._lock_ref is None else self._lock_ref.tobytes())
         last = self._last_model_solve
         if last is not None and last[0] == key and guess is last[1]:
@@ -178,13 +170,46 @@ class RodDrivenPlant(Plant):
         internal = dict(sol.internal)
         internal.update(rod_force_n=tau.reshape(6), lock_level=lock, module_end_m=np.asarray(sol.shape)[n].copy(),
                         lock_friction_n=friction, sma_temperature_c=np.array(inputs[6:8]),
-                        constraint_mismatch_m=float(np.max(np.abs(mismatch))))
+                        constraint_mismatch_m=max(abs(mismatch[0]), abs(mismatch[1])))
         out = Solution(shape=sol.shape, tip_position=sol.tip_position, tip_rotation=sol.tip_rotation,
                        residual=sol.residual, tolerance=sol.tolerance, iterations=sol.iterations,
                        converged=sol.converged, message=f"models.rod_driven: {sol.message}", internal=internal,
                        state=sol.state)
         self._last_model_solve = (key, out) if sol.converged else None
         return out
+
+    def _projected_displacements(self, sliders: list) -> tuple[list, list]:
+        """The six slider displacements (m) with D_u3 projected onto Eq. (6), and D_u3's mismatch per module."""
+        d = list(sliders)
+        mismatch = [0.0, 0.0]
+        for u, (ra, rb) in enumerate(self._model_constants()[0]):
+            want = ra * d[3 * u] + rb * d[3 * u + 1]
+            mismatch[u] = d[3 * u + 2] - want
+            d[3 * u + 2] = want
+        return d, mismatch
+
+    def _clamp_friction(self, temps) -> list:
+        """Friction limit per rod and clamped disk of each module (N) at SMA temperatures ``temps`` (degC):
+        the model's lock chain, G_T(T) - G_T(ambient) -> spring rate -> Eq. (22)."""
+        from models.rod_driven import sma_lock
+
+        robot = self._robot()
+        _, g0, gain_ext = self._model_constants()
+        return [gain_ext * sma_lock.spring_rate_n_m(robot, max(0.0, sma_lock.shear_modulus_pa(robot, T) - g0))
+                for T in np.asarray(temps, dtype=float).tolist()]
+
+    def _model_constants(self) -> tuple:
+        """(Eq. (6) coefficients per module, G_T at ambient (Pa), 2 mu cos(alpha) l1/l2 x extension (m))."""
+        if self._constants is None:
+            from models.rod_driven import sma_lock
+            from models.rod_driven.model import assemble
+
+            robot = self._robot()
+            red = tuple((float(a), float(b)) for a, b in assemble(robot).redundancy)
+            g0 = sma_lock.shear_modulus_pa(robot, robot.sma_thermal.ambient_c)
+            gain = 2.0 * robot.friction_coefficient * math.cos(robot.winding_angle_rad) * robot.lever_ratio
+            self._constants = (red, g0, gain * robot.sma_extension_m)
+        return self._constants
 
     def _with_lock_state(self, sol: Solution, inputs, lock) -> Solution:
         """``sol`` again (what a warm solve from it returns after no Newton step), with the SMA readings of

@@ -46,7 +46,7 @@ def forward_chain(x, seg_len, P, Rs, DPa, DPb, Wa, Wb):
         P[0, i] = 0.0
         for j in range(3):
             Rs[0, i, j] = 1.0 if i == j else 0.0
-    forward_chain_from(x, seg_len, P, Rs, DPa, DPb, Wa, Wb, 0)
+    forward_chain_from(x, seg_len, P, Rs, DPa, DPb, Wa, Wb, int(0))   # int(): no literal-0 specialisation
 
 
 @kernel

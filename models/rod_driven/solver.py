@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.damped_newton import CONVERGED, SINGULAR, damped_newton
 from models.damped_newton import STATUS as NEWTON_STATUS
-from models.damped_newton import damped_newton
 from models.errors import InputError
 from models.solution import Solution
 
@@ -90,7 +90,7 @@ def _per_module(value, M: int, name: str) -> np.ndarray:
         arr = np.full(M, float(arr[0]))
     if arr.size != M:
         raise InputError(f"{name}: expected 1 or {M} values, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InputError(f"{name}: values must be finite")
     return arr
 
@@ -126,7 +126,7 @@ def disk_loads(robot: RodDrivenRobot, inputs: RodDrivenInputs) -> tuple[np.ndarr
     F = asm.gravity_disk_force.copy() if inputs.gravity else np.zeros((S + 1, 3))
     C = np.zeros((S + 1, 3))
     tip = np.asarray(inputs.tip_force_n, dtype=float).reshape(-1)
-    if tip.size != 3 or not np.all(np.isfinite(tip)):
+    if tip.size != 3 or not np.isfinite(tip).all():
         raise InputError("tip_force_n: expected 3 finite values (N)")
     F[S] += tip
     if not (inputs.disk_forces_n or inputs.disk_couples_nm):
@@ -150,7 +150,7 @@ def lock_levels(robot: RodDrivenRobot, inputs: RodDrivenInputs) -> tuple[np.ndar
     M = robot.modules
     if inputs.lock_friction_n is not None:
         f = _per_module(inputs.lock_friction_n, M, "lock_friction_n")
-        if np.any(f < 0):
+        if (f < 0).any():
             raise InputError("lock_friction_n: must be >= 0")
         gain = _constants(robot).friction_gain
         return f, (f / gain if gain > 0 else np.zeros(M))
@@ -231,30 +231,41 @@ def _python_newton(pb: _Problem, z: np.ndarray, tol: float, max_iter: int) -> tu
 
 
 def _work(asm: AssembledRobot) -> dict:
-    """The robot's solver work area, with the compiled Newton's own vectors added on first use."""
+    """The robot's solver work area, with the compiled Newton's own arrays added on first use."""
     w = asm.work
     if "trial" not in w:
         n, N = asm.n_x, asm.n_x + asm.n_tau
-        w.update(trial=np.zeros(N), x=np.zeros(n), res_trial=np.zeros(N))
+        w.update(trial=np.zeros(N), x=np.zeros(n), tau=np.zeros(asm.n_tau), res_trial=np.zeros(N),
+                 progress=np.zeros(3))
     return w
 
 
 def _newton(pb: _Problem, z: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float, int, str]:
-    """:func:`_python_newton` as one compiled kernel (the same iterates); the work area ends at z's disk poses.
-
-    A Jacobian LAPACK cannot factor (singular, or not finite) is left to the Python iteration from the start.
-    """
+    """:func:`_python_newton` with its iteration in compiled kernels (the same iterates, the same numpy solve of
+    each step); the work area ends at z's disk poses."""
     asm, w = pb.asm, _work(pb.asm)
     zk = np.array(z, dtype=float)
-    try:
-        norm, it, status = newton.damped_newton_kkt(
-            zk, w["trial"], w["x"], w["res"], w["res_trial"], pb.D, asm.A, asm.robot.segment_length_m, pb.Fd, pb.Cd,
-            asm.robot.rod_radius_m, asm.scos, asm.ssin, pb.sk, pb.spre, asm.k_back, asm.EIr, asm.rcos, asm.rsin,
-            asm.Smat, pb.f_site, pb.ref, pb.eps, w["P"], w["Rs"], w["DPa"], w["DPb"], w["Wa"], w["Wb"], w["g_work"],
-            w["g_pert"], w["J"], tol, max_iter, MIN_STEP)
-    except np.linalg.LinAlgError:
-        return _python_newton(pb, z, tol, max_iter)
-    return zk, float(norm), int(it), NEWTON_STATUS[int(status)]
+    res, J, progress = w["res"], w["J"], w["progress"]
+
+    def advance(step, take_step: bool) -> int:
+        return newton.newton_advance(
+            zk, step, take_step, progress, w["trial"], w["x"], w["tau"], res, w["res_trial"], pb.D, asm.A,
+            asm.robot.segment_length_m, pb.Fd, pb.Cd, asm.robot.rod_radius_m, asm.scos, asm.ssin, pb.sk, pb.spre,
+            asm.k_back, asm.EIr, asm.rcos, asm.rsin, asm.Smat, pb.f_site, pb.ref, pb.eps, w["P"], w["Rs"], w["DPa"],
+            w["DPb"], w["Wa"], w["Wb"], w["g_work"], w["g_pert"], J, tol, max_iter, MIN_STEP)
+
+    status = advance(w["trial"], False)
+    while status == newton.NEED_STEP:
+        try:
+            step = np.linalg.solve(J, -res)
+        except np.linalg.LinAlgError:
+            status = SINGULAR
+            break
+        status = advance(step, True)
+    norm = float(progress[0])
+    if norm <= tol:
+        status = CONVERGED
+    return zk, norm, int(progress[1]), NEWTON_STATUS[status]
 
 
 def _guess_vector(robot, D6, guess) -> np.ndarray:
@@ -262,7 +273,7 @@ def _guess_vector(robot, D6, guess) -> np.ndarray:
     if guess is None:
         return default_guess(robot, D6)
     g = np.asarray(guess, dtype=float).reshape(-1)
-    if g.size != asm.n_x + asm.n_tau or not np.all(np.isfinite(g)):
+    if g.size != asm.n_x + asm.n_tau or not np.isfinite(g).all():
         raise InputError(f"guess: expected {asm.n_x + asm.n_tau} finite values (a Solution.state)")
     return g.copy()
 
@@ -286,7 +297,7 @@ def solve(robot: RodDrivenRobot, inputs: RodDrivenInputs, guess=None, max_iter: 
     D = np.ascontiguousarray(D6[:, :2].reshape(-1))
     friction, tension = lock_levels(robot, inputs)
     C = asm.Smat.shape[0]
-    locked = bool(np.any(friction > 0)) and C > 0
+    locked = bool((friction > 0).any()) and C > 0
     ref_mode = inputs.lock_reference
     if isinstance(ref_mode, str):
         if ref_mode == "straight" or not locked:
@@ -297,7 +308,7 @@ def solve(robot: RodDrivenRobot, inputs: RodDrivenInputs, guess=None, max_iter: 
             raise InputError(f"lock_reference: {ref_mode!r} is not 'unloaded', 'straight' or an array")
     else:
         ref = np.asarray(ref_mode, dtype=float).reshape(-1)
-        if ref.size != C or not np.all(np.isfinite(ref)):
+        if ref.size != C or not np.isfinite(ref).all():
             raise InputError(f"lock_reference: expected {C} finite sliding values (m)")
     pb = _problem(robot, inputs, friction, tension, D, ref)
     z0 = _guess_vector(robot, D6, guess)
@@ -324,7 +335,10 @@ def _solution(robot, pb: _Problem, z, norm, iters, message, friction, tension, i
     M = robot.modules
     tau = z[n:].reshape(M, 2)  # compression-positive equivalent forces (Eq. 9)
     f3 = -(tau[:, 0] + tau[:, 1]) / 3.0  # zero-sum common mode (an inextensible backbone leaves it free)
-    rod_compression = np.column_stack([tau[:, 0] + f3, tau[:, 1] + f3, f3])
+    rod_forces = np.empty((M, 3))     # tension positive: minus the compressions [tau_1 + f3, tau_2 + f3, f3]
+    rod_forces[:, :2] = tau + f3[:, None]
+    rod_forces[:, 2] = f3
+    np.negative(rod_forces, out=rod_forces)
     a, b = x[0::2], x[1::2]
     theta = np.hypot(a, b)
     phi = np.where(theta > 1e-12, np.arctan2(b, a), 0.0)
@@ -334,9 +348,9 @@ def _solution(robot, pb: _Problem, z, norm, iters, message, friction, tension, i
         cur = _per_module(inputs.sma_current_a, M, "sma_current_a")
         temps = [sma_lock.temperature_c(robot, c) for c in cur]
     internal = {
-        "rod_forces_n": -rod_compression,
+        "rod_forces_n": rod_forces,
         "tau_n": tau.copy(),
-        "theta_rad": theta, "phi_rad": phi, "curvature_ab": np.column_stack([a, b]),
+        "theta_rad": theta, "phi_rad": phi, "curvature_ab": x.reshape(-1, 2).copy(),
         "rod_displacements_m": (asm.A_full @ x).reshape(M, 3),
         "clamp_sliding_m": sliding, "lock_reference_m": pb.ref.copy(),
         "clamp_friction_n": friction.copy(), "sma_tension_n": tension.copy(),
