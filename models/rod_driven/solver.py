@@ -15,12 +15,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.damped_newton import CONVERGED, SINGULAR, damped_newton
+from models.damped_newton import (
+    ARMIJO,
+    CHORD_CONTRACTION,
+    CONVERGED,
+    ITERATION_LIMIT,
+    NOT_FINITE,
+    SINGULAR,
+    damped_newton,
+)
 from models.damped_newton import STATUS as NEWTON_STATUS
 from models.errors import InputError
 from models.solution import Solution
 
-from . import kernels, newton, sma_lock
+from . import kernels, sma_lock
 from .model import AssembledRobot, assemble
 from .params import RodDrivenRobot
 
@@ -213,7 +221,7 @@ def _evaluate(pb: _Problem, z: np.ndarray, with_jacobian: bool) -> tuple[np.ndar
         x, tau, pb.D, asm.A, asm.robot.segment_length_m, pb.Fd, pb.Cd, asm.robot.rod_radius_m,
         asm.scos, asm.ssin, pb.sk, pb.spre, asm.k_back, asm.EIr, asm.rcos, asm.rsin,
         asm.Smat, pb.f_site, pb.ref, pb.eps, w["P"], w["Rs"], w["DPa"], w["DPb"], w["Wa"], w["Wb"],
-        w["g_work"], w["g_pert"], w["res"], w["J"], with_jacobian, 1e-7)
+        w["g_work"], w["g_pert"], w["res"], w["J"], with_jacobian, kernels.FD_STEP)
     return w["res"], w["J"], energy
 
 
@@ -228,6 +236,10 @@ def _python_newton(pb: _Problem, z: np.ndarray, tol: float, max_iter: int) -> tu
                                         norm=lambda res: _norm(res, n), min_step=MIN_STEP, on_no_descent="creep")
     _evaluate(pb, z, False)     # leave the disk poses of z in the work area
     return z, norm, it, NEWTON_STATUS[status]
+
+
+_KERNEL_STATUS = {kernels.NEWTON_CONVERGED: CONVERGED, kernels.NEWTON_ITERATION_LIMIT: ITERATION_LIMIT,
+                  kernels.NEWTON_NOT_FINITE: NOT_FINITE}
 
 
 def _work(asm: AssembledRobot) -> dict:
@@ -248,20 +260,21 @@ def _newton(pb: _Problem, z: np.ndarray, tol: float, max_iter: int) -> tuple[np.
     res, J, progress = w["res"], w["J"], w["progress"]
 
     def advance(step, take_step: bool) -> int:
-        return newton.newton_advance(
+        return kernels.newton_advance(
             zk, step, take_step, progress, w["trial"], w["x"], w["tau"], res, w["res_trial"], pb.D, asm.A,
             asm.robot.segment_length_m, pb.Fd, pb.Cd, asm.robot.rod_radius_m, asm.scos, asm.ssin, pb.sk, pb.spre,
             asm.k_back, asm.EIr, asm.rcos, asm.rsin, asm.Smat, pb.f_site, pb.ref, pb.eps, w["P"], w["Rs"], w["DPa"],
-            w["DPb"], w["Wa"], w["Wb"], w["g_work"], w["g_pert"], J, tol, max_iter, MIN_STEP)
+            w["DPb"], w["Wa"], w["Wb"], w["g_work"], w["g_pert"], J, tol, max_iter, MIN_STEP, ARMIJO, CHORD_CONTRACTION)
 
     status = advance(w["trial"], False)
-    while status == newton.NEED_STEP:
+    while status == kernels.NEWTON_STEP:
         try:
             step = np.linalg.solve(J, -res)
         except np.linalg.LinAlgError:
             status = SINGULAR
             break
         status = advance(step, True)
+    status = _KERNEL_STATUS.get(status, status)
     norm = float(progress[0])
     if norm <= tol:
         status = CONVERGED
