@@ -16,12 +16,8 @@ from dataclasses import dataclass, fields
 
 from firmware_sim.base import Firmware
 from firmware_sim.params import Table
-from models.sma_thermal import (
-    PRESETS,
-    SmaThermalParams,
-    TwoNodeSmaThermal,
-    step_temperature_c,
-)
+from firmware_sim.sma_thermal_step import ThermalStep
+from models.sma_thermal import PRESETS, SmaThermalParams, TwoNodeSmaThermal
 
 
 @dataclass(frozen=True)
@@ -82,6 +78,8 @@ class SmaDriverFirmware(Firmware):
         self._physics_t = -math.inf
         self._settled: tuple | None = None     # inputs under which the current stays as it is (None: moving)
         self._sleep_until = -math.inf
+        self._thermal_step = ThermalStep(m.thermal)
+        self._decay: dict = {}                 # substep -> exp(-dt / current_time_constant_s)
 
     def _reset_physics_outputs(self) -> None:
         self.setpoint_a = 0.0
@@ -112,13 +110,13 @@ class SmaDriverFirmware(Firmware):
         return t
 
     def _heat(self, current_a: float, dt: float) -> None:
-        """Exact zero-order-hold update of the temperatures over ``dt`` at a constant current."""
-        m = self.model
-        if isinstance(m.thermal, TwoNodeSmaThermal):
-            self.temperature_c, self.body_temperature_c = m.thermal.step_c(
-                (self.temperature_c, self.body_temperature_c), current_a, dt)
-        else:
-            self.temperature_c = step_temperature_c(m.thermal, self.temperature_c, current_a, dt)
+        """Exact zero-order-hold update of the temperatures over ``dt`` at a constant current (the thermal
+        model's ``step_c`` / ``step_temperature_c``, bit for bit)."""
+        thermal = self._thermal_step
+        if thermal.thermal is not self.model.thermal:
+            thermal = self._thermal_step = ThermalStep(self.model.thermal)
+        self.temperature_c, self.body_temperature_c = thermal.step(self.temperature_c, self.body_temperature_c,
+                                                                   current_a, dt)
 
     def _fastest_rise_c_s(self) -> float:
         """An upper bound of the wire's heating rate near the present state, K/s (Joule heat plus conduction
@@ -138,30 +136,39 @@ class SmaDriverFirmware(Firmware):
                 self._heat(self.current_a, slept * dt)   # the substeps slept through: the current held
         self._physics_t = t
         self._settled = None
-        before = (self.current_a, self.duty, self.limited)
+        current = self.current_a
+        before = (current, self.duty, self.limited)
         m = self.model
+        config = self.config
+        supply_v = m.supply_voltage_v
         R = m.thermal.resistance_ohm
         target = self.setpoint_a if self.enabled else 0.0
-        cap = self.config["max_duty"] * m.supply_voltage_v / R
-        target, sat = self.saturate(target, self.config["max_current"])
-        self.limited = sat or target > cap + 1e-12
-        target = min(target, cap)
-        inputs = self._inputs()
-        if target == 0.0 and self.current_a < 1e-6:
-            self.current_a = 0.0         # the driver's output stage is off: no residual current
+        cap = config["max_duty"] * supply_v / R
+        if self.saturation_limit is None:
+            sat = False
         else:
-            self.current_a = target + (self.current_a - target) * math.exp(-dt / m.current_time_constant_s)
-        self.duty = min(1.0, self.current_a * R / m.supply_voltage_v)
-        self._heat(self.current_a, dt)
-        limit = self.config["overtemp_limit"]
+            target, sat = self.saturate(target, config["max_current"])
+        self.limited = limited = sat or target > cap + 1e-12
+        target = min(target, cap)
+        if target == 0.0 and current < 1e-6:
+            current = 0.0                # the driver's output stage is off: no residual current
+        else:
+            decay = self._decay.get(dt)
+            if decay is None:
+                decay = self._decay[dt] = math.exp(-dt / m.current_time_constant_s)
+            current = target + (current - target) * decay
+        self.current_a = current
+        self.duty = duty = min(1.0, current * R / supply_v)
+        self._heat(current, dt)
+        limit = config["overtemp_limit"]
         if self.temperature_c > limit:
             self.raise_fault(t, "OVER_TEMPERATURE", detail=self.pid("overtemp_limit"), value=self.temperature_c)
             self.current_a = 0.0
             self.duty = 0.0
-        elif (self.current_a, self.duty, self.limited) == before and self._inputs() == inputs:
+        elif (current, duty, limited) == before:
             rise = self._fastest_rise_c_s()
             if self.temperature_c + rise * SLEEP_MAX_S < limit:
-                self._settled = inputs
+                self._settled = self._inputs()     # (the substep reads the inputs; it never writes them)
                 self._sleep_until = t + SLEEP_MAX_S
 
     def send_status(self, t: float) -> None:
