@@ -174,9 +174,10 @@ class _MotorBase(Firmware):
                              value=self.x)
 
     def status2(self) -> dict:
-        return dict(mode=self.mode, enabled=int(self.mode != DISABLE), at_target=int(self.at_target()),
-                    limit=int(self.at_limit), saturated=int(self.saturated),
-                    following_error=self.following_error, supply_voltage=self.supply_voltage(), seq=self.seq)
+        mode = self.mode
+        return {"mode": mode, "enabled": int(mode != DISABLE), "at_target": int(self.at_target()),
+                "limit": int(self.at_limit), "saturated": int(self.saturated),
+                "following_error": self.following_error, "supply_voltage": self.supply_voltage(), "seq": self.seq}
 
     def at_target(self) -> bool:
         if self.mode == POSITION:
