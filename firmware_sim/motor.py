@@ -539,42 +539,64 @@ class StepperFirmware(_MotorBase):
         return self.model.holding_current_a if self.mode != DISABLE else 0.0
 
     def physics(self, t: float, dt: float) -> None:
-        m = self.model
+        """One substep: issue the steps the rate allows towards the target (or at the commanded rate); the
+        carriage follows unless the load stalls it.  Written for speed (state in locals, the target's step
+        computed once, the clips as conditional expressions), the arithmetic operation for operation that
+        of the substep as first written."""
+        mode = self.mode
         self.at_limit = False
-        self.v = 0.0
-        if self.mode == DISABLE:
+        if mode == DISABLE:
+            self.v = 0.0
             self.frac = 0.0
             return
-        rate_cap = min(m.max_step_rate_hz, self.config["max_velocity"] / m.step_m)
-        rate_cap, self.saturated = self.saturate(rate_cap, m.max_step_rate_hz)
-        lo, hi = self.config["position_min"], self.config["position_max"]
-        pos = self.steps * m.step_m
-        if self.mode == POSITION:
-            want = round(self.target / m.step_m) - self.steps
-            rate = math.copysign(rate_cap, want) if want else 0.0
-            self.following_error = self.target - pos
+        m = self.model
+        step_m = m.step_m
+        max_rate = m.max_step_rate_hz
+        config = self.config
+        rate_cap = min(max_rate, config["max_velocity"] / step_m)
+        if self.saturation_limit is None:
+            self.saturated = False
         else:
-            rate = max(-rate_cap, min(rate_cap, self.target / m.step_m))
-            if (pos >= hi and rate > 0) or (pos <= lo and rate < 0):
-                rate, self.at_limit = 0.0, True
-        self.frac += rate * dt
-        n = int(self.frac) if self.frac >= 0 else -int(-self.frac)
-        if self.mode == POSITION:
-            want = round(self.target / m.step_m) - self.steps
-            n = max(-abs(want), min(abs(want), n))
+            rate_cap, self.saturated = self.saturate(rate_cap, max_rate)
+        steps = self.steps
+        pos = steps * step_m
+        target = self.target
+        at_limit = False
+        if mode == POSITION:
+            target_steps = round(target / step_m)
+            want = target_steps - steps
+            rate = math.copysign(rate_cap, want) if want else 0.0
+            self.following_error = target - pos
+        else:
+            rate = target / step_m
+            rate = rate if rate < rate_cap else rate_cap
+            rate = rate if rate > -rate_cap else -rate_cap
+            if (pos >= config["position_max"] and rate > 0) or (pos <= config["position_min"] and rate < 0):
+                rate, at_limit = 0.0, True
+        frac = self.frac + rate * dt
+        n = int(frac) if frac >= 0 else -int(-frac)
+        if mode == POSITION:
+            reach = abs(want)
+            n = n if n < reach else reach
+            n = n if n > -reach else -reach
             if n == want:
-                self.frac = 0.0
-        self.frac -= n
-        stalled = abs(self.external_force_n) > m.stall_force_n and (self.external_force_n > 0) != (rate > 0)
+                frac = 0.0
+        self.frac = frac - n
+        force = self._external_force_n
+        stalled = abs(force) > m.stall_force_n and (force > 0) != (rate > 0)
         if n:
-            self.steps += n
+            steps += n
+            self.steps = steps
             if stalled:
                 self.missed_steps += abs(n)        # the carriage does not follow: open loop loses steps
             else:
-                self.x += n * m.step_m
-        moving = rate != 0.0 and (self.mode != POSITION or round(self.target / m.step_m) != self.steps or n != 0)
-        self.v = rate * m.step_m if moving and not stalled else 0.0
-        self._check_limits(t)
+                self.x += n * step_m
+        moving = rate != 0.0 and (mode != POSITION or target_steps != steps or n != 0)
+        self.v = rate * step_m if moving and not stalled else 0.0
+        self.at_limit = at_limit
+        pos = steps * step_m
+        if pos > config["position_max"] + LIMIT_MARGIN_M or pos < config["position_min"] - LIMIT_MARGIN_M:
+            self._check_limits(t)
 
     def _check_limits(self, t: float) -> None:
         lo, hi = self.config["position_min"], self.config["position_max"]
