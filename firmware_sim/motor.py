@@ -22,6 +22,7 @@ from firmware_sim.params import Table
 DISABLE, POSITION, VELOCITY, CURRENT = 0, 1, 2, 3
 LIMIT_MARGIN_M = 0.5e-3     # assumed: hard-limit switch 0.5 mm beyond the configured soft limit
 STALL_DRIFT_MAX_A = 1e-5    # a stalled drive whose current winds up by less per substep (10 mA/s) may sleep
+COAST_MAX_SUBSTEPS = 1000   # longest look-ahead of a stepper coasting between two steps, substeps
 _configured_limits = itemgetter("max_current", "max_velocity", "position_min", "position_max", "max_following_error")
 
 
@@ -502,11 +503,14 @@ class StepperFirmware(_MotorBase):
         self.frac = 0.0
         self.stopping = False
         self.missed_steps = 0
+        self._frac_step: tuple | None = None   # (mode, dt, fraction of a step per substep) of a rate move
+        self._coast: tuple | None = None       # (t, dt, fraction per substep) while coasting between steps
 
     def _reset_physics_outputs(self) -> None:
         super()._reset_physics_outputs()
         self.frac = 0.0
         self.v = 0.0
+        self._frac_step = self._coast = None
 
     def check_command(self, s: dict):
         if int(s["mode"]) == CURRENT:
@@ -515,7 +519,12 @@ class StepperFirmware(_MotorBase):
 
     def physics_wake(self, t: float) -> float:
         """``inf`` while physics is a fixed point: disabled and at rest, or holding on the step of its
-        position target (no step to issue, so the load, which only decides lost steps, changes nothing)."""
+        position target (no step to issue, so the load, which only decides lost steps, changes nothing).
+        Moving at a rate below one step per substep, the substeps before the next step only add to the
+        fractional step (:meth:`_coast_until`)."""
+        frac_step = self._frac_step
+        if frac_step is not None and frac_step[0] == self.mode:
+            return self._coast_until(t, frac_step[1], frac_step[2])
         if self.at_limit or self.v != 0.0 or self.frac != 0.0:
             return t
         if self.mode == DISABLE:
@@ -532,6 +541,32 @@ class StepperFirmware(_MotorBase):
         lo, hi = self.config["position_min"], self.config["position_max"]
         return math.inf if lo - LIMIT_MARGIN_M <= pos <= hi + LIMIT_MARGIN_M else t
 
+    def _coast_until(self, t: float, dt: float, frac_step: float) -> float:
+        """A rate move between two steps: the substeps before the next step (or before the next STATUS or
+        heartbeat) change nothing but the fractional step, whose additions :meth:`_coast_through` makes when
+        the stepper is next ticked; the time of that step's substep (``t``: the very next one)."""
+        horizon = min(self.next_status_t, self.next_hb_t) - 1e-9
+        frac = self.frac
+        n = 0
+        while n < COAST_MAX_SUBSTEPS:
+            n += 1
+            frac += frac_step
+            if (int(frac) if frac >= 0 else -int(-frac)) or t + n * dt >= horizon:
+                break
+        if n == 1:
+            return t
+        self._coast = (t, dt, frac_step)
+        return t + n * dt
+
+    def _coast_through(self, t: float, coast: tuple) -> None:
+        """The fractional steps of the substeps coasted through before ``t``: each substep's own addition
+        (the same sum, bit for bit, as substep by substep)."""
+        t0, dt, frac_step = coast
+        frac = self.frac
+        for _ in range(round((t - t0) / dt) - 1):
+            frac += frac_step
+        self.frac = frac
+
     def measured_position(self) -> float:
         return self.steps * self.model.step_m
 
@@ -543,6 +578,11 @@ class StepperFirmware(_MotorBase):
         carriage follows unless the load stalls it.  Written for speed (state in locals, the target's step
         computed once, the clips as conditional expressions), the arithmetic operation for operation that
         of the substep as first written."""
+        coast = self._coast
+        if coast is not None:
+            self._coast = None
+            self._coast_through(t, coast)
+        self._frac_step = None
         mode = self.mode
         self.at_limit = False
         if mode == DISABLE:
@@ -597,6 +637,8 @@ class StepperFirmware(_MotorBase):
         pos = steps * step_m
         if pos > config["position_max"] + LIMIT_MARGIN_M or pos < config["position_min"] - LIMIT_MARGIN_M:
             self._check_limits(t)
+        elif mode != POSITION and rate != 0.0 and not at_limit:
+            self._frac_step = (mode, dt, rate * dt)      # a rate move (:meth:`physics_wake`)
 
     def _check_limits(self, t: float) -> None:
         lo, hi = self.config["position_min"], self.config["position_max"]

@@ -1,7 +1,8 @@
-"""The stepper's substep (``StepperFirmware.physics``, written for speed) is bit for bit the reference
-arithmetic below (the substep as first written): the same steps, lost steps, carriage position, velocity,
-flags and frames after every substep, through position and velocity moves, soft limits, the limit-switch
-fault, injected saturation and loads that stall it."""
+"""The stepper's substep (``StepperFirmware.physics``, written for speed, coasting between the steps of a
+slow rate move) is bit for bit the reference arithmetic below (the substep as first written, every
+substep): the same steps, lost steps, carriage position, velocity, flags and frames after every substep,
+and the same fractional step wherever it is ticked, through position and velocity moves, soft limits, the
+limit-switch fault, injected saturation and loads that stall it."""
 from __future__ import annotations
 
 import math
@@ -18,8 +19,8 @@ from protocol.codec import get_codec
 from protocol.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
-STATE = ("mode", "target", "x", "v", "steps", "frac", "missed_steps", "at_limit", "saturated", "following_error",
-         "state", "fault_code")
+STATE = ("mode", "target", "x", "v", "steps", "missed_steps", "at_limit", "saturated", "following_error", "state",
+         "fault_code")          # and the fractional step "frac", where the event-ticked stepper is ticked
 
 
 class ReferenceStepper(StepperFirmware):
@@ -95,44 +96,73 @@ def _script(rng: np.random.Generator, n: int, stall: float):
     return out[:n]
 
 
-def _run(drives, script, seen=None) -> None:
+def _run(drives, script, seen=None, tick_every: int = 7) -> None:
+    """Substep the drives through the script: the first as event stepping ticks it (when its wake time is
+    due, when its inputs change, and every ``tick_every`` substeps as a STATUS would), the others on every
+    substep; after each substep all agree bit for bit (state, frames), the fractional step where the first
+    was ticked (coasting, it adds the substeps it skipped when next ticked)."""
     dt, t = 0.001, 0.0
     previous = None
+    wake = -math.inf
+    event = drives[0]
     for step, inputs in enumerate(script):
         t += dt
         if inputs != previous:
-            if seen is not None and drives[0].state == drives[0].S["FAULT"]:
+            if seen is not None and event.state == event.S["FAULT"]:
                 seen.add("fault")
             for fw in drives:
                 fw.mode, fw.target, fw.external_force_n, fw.saturation_limit = inputs
                 if fw.state == fw.S["FAULT"]:
                     fw.state, fw.fault_code = fw.S["OPERATIONAL"], 0
             previous = inputs
-        for fw in drives:
+            wake = -math.inf
+        ticked = t >= wake - 1e-6 or step % tick_every == 0
+        if ticked:
+            event.physics(t, dt)
+            wake = event.physics_wake(t)
+        for fw in drives[1:]:
             fw.physics(t, dt)
-        got = [([_bits(getattr(fw, k)) for k in STATE], _bits(fw.physics_wake(t)),
+        keys = STATE + ("frac",) if ticked else STATE
+        got = [([_bits(getattr(fw, k)) for k in keys],
                 [(m.arbitration_id, bytes(m.data), m.timestamp) for m in fw.outbox]) for fw in drives]
         assert all(g == got[0] for g in got), step
-        fw = drives[0]
         if seen is not None:
-            seen.add(("mode", fw.mode))
-            seen |= {name for name, hit in (("at_limit", fw.at_limit), ("saturated", fw.saturated),
-                                            ("lost steps", fw.missed_steps > 0), ("moving", fw.v != 0.0),
-                                            ("asleep", fw.physics_wake(t) == math.inf and fw.mode == POSITION))
-                     if hit}
-        if abs(fw.steps * fw.model.step_m) > 0.002 + LIMIT_MARGIN_M:   # the limit switch (a fault): back
+            seen.add(("mode", event.mode))
+            seen |= {name for name, hit in (("at_limit", event.at_limit), ("saturated", event.saturated),
+                                            ("lost steps", event.missed_steps > 0), ("moving", event.v != 0.0),
+                                            ("asleep", wake == math.inf and event.mode == POSITION),
+                                            ("coasting", event._coast is not None)) if hit}
+        if abs(event.steps * event.model.step_m) > 0.002 + LIMIT_MARGIN_M:   # the limit switch (a fault): back
             for fw in drives:
                 fw.steps, fw.x, fw.frac = 0, 0.0, 0.0
+            wake = -math.inf
 
 
 # to the soft limit at full speed (at_limit), then a position target beyond the limit switch (POSITION_LIMIT)
 LIMITS = [(VELOCITY, 0.004, 0.0, None)] * 800 + [(POSITION, 0.003, 0.0, None)] * 1200
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_the_fast_stepper_substep_is_the_reference_substep_bit_for_bit(seed):
+@pytest.mark.parametrize("seed, tick_every", [(1, 7), (2, 1), (3, 50)])
+def test_the_fast_stepper_substep_is_the_reference_substep_bit_for_bit(seed, tick_every):
     drives = _pair()
-    _run(drives, LIMITS + _script(np.random.default_rng(seed), 8000, drives[0].model.stall_force_n))
+    _run(drives, LIMITS + _script(np.random.default_rng(seed), 8000, drives[0].model.stall_force_n),
+         tick_every=tick_every)
+
+
+def test_a_slow_rate_move_coasts_between_steps_and_adds_the_same_fractions():
+    """0.3 steps per substep down to 1e-3: the event-ticked stepper skips the substeps between steps."""
+    drives = _pair()
+    ticks = [0]
+    physics = drives[0].physics
+
+    def counted(t, dt):
+        ticks[0] += 1
+        physics(t, dt)
+    drives[0].physics = counted
+    step_m = drives[0].model.step_m
+    script = [(VELOCITY, rate * step_m, 0.0, None) for rate in (300.0, -97.3, 11.0, 1.0) for _ in range(2500)]
+    _run(drives, script, tick_every=10)
+    assert ticks[0] < 0.2 * len(script)
 
 
 def test_the_script_reaches_every_branch_of_the_substep():
@@ -140,4 +170,4 @@ def test_the_script_reaches_every_branch_of_the_substep():
     fast, _ = _pair()
     _run([fast], LIMITS + _script(np.random.default_rng(1), 8000, fast.model.stall_force_n), seen)
     assert {("mode", m) for m in (POSITION, VELOCITY, DISABLE)} <= seen
-    assert {"fault", "at_limit", "saturated", "lost steps", "moving", "asleep"} <= seen, seen
+    assert {"fault", "at_limit", "saturated", "lost steps", "moving", "asleep", "coasting"} <= seen, seen
