@@ -41,6 +41,10 @@ class Firmware:
 
     device_class = ""
     is_actuator = False
+    # Event stepping: whether a host heartbeat wakes the device for a tick on the next substep.  A heartbeat
+    # only moves the watchdog deadline later, so a device whose ticks before its wake time do nothing at all
+    # (no physics between its sample or status instants, nothing caught up) sees it at its next wake: False.
+    host_heartbeat_wakes = True
 
     def __init__(self, entry, spec: DeviceSpec, codec: Codec, rng: np.random.Generator, model, t0: float = 0.0) -> None:
         self.entry = entry

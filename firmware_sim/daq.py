@@ -27,6 +27,7 @@ class DaqModel:
 
 class DaqFirmware(Firmware):
     device_class = "daq"
+    host_heartbeat_wakes = False     # no dynamics: its ticks act only at its status instants
     is_actuator = True
 
     def _init_physics(self) -> None:

@@ -43,6 +43,7 @@ class LoadCellModel:
 
 class LoadCellFirmware(Firmware):
     device_class = "loadcell"
+    host_heartbeat_wakes = False     # ticks act only at its sample and status instants
 
     def _init_physics(self) -> None:
         self.true_force_n = 0.0

@@ -81,6 +81,8 @@ class Simulator:
         # what _tick_all walks: each device with whether the simulator schedules it
         self._actuator_plan = [(fw, fw in self._scheduled) for fw in self._actuators]
         self._sensor_plan = [(fw, fw in self._scheduled) for fw in self._sensors]
+        # what a host heartbeat does to each device: whether it wakes it (see _heartbeat_wakes)
+        self._heartbeat_plan = [(fw, self._heartbeat_wakes(fw)) for fw in self._order]
         self.plant = make_plant(bench, self.devices)
         self.faults: FaultPlan = plan_from(faults, bench, {n: fw.device_class for n, fw in self.devices.items()})
         self._events = list(self.faults.events)
@@ -148,9 +150,10 @@ class Simulator:
             return
         if frame.device_class == "host":
             if frame.kind == "HEARTBEAT":
-                for fw in self._order:
+                for fw, wakes in self._heartbeat_plan:
                     fw.on_host_heartbeat(t, frame)
-                    fw.wake_t = -math.inf
+                    if wakes:
+                        fw.wake_t = -math.inf
             elif frame.kind == "NMT":
                 s = frame.signals
                 cls, node = int(s["target_class"]), int(s["target_node"])
@@ -183,6 +186,15 @@ class Simulator:
         if fw is not None:
             fw.on_malformed(t)
             fw.wake_t = -math.inf
+
+    def _heartbeat_wakes(self, fw: Firmware) -> bool:
+        """Whether a host heartbeat wakes ``fw`` for a tick on the next substep.  Not a scheduled device with
+        the shared heartbeat handling, schedule and tick that says it need not be
+        (``Firmware.host_heartbeat_wakes``): the heartbeat only moves its watchdog deadline later, so the
+        wake time it had stays a time at or before its next action, and the tick it skips did nothing."""
+        cls = type(fw)
+        return not (fw in self._scheduled and not fw.host_heartbeat_wakes
+                    and cls.on_host_heartbeat is Firmware.on_host_heartbeat and cls.next_wake is Firmware.next_wake)
 
     # -- time ----------------------------------------------------------------------------------
     def step_until(self, t: float) -> None:

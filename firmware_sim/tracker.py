@@ -26,6 +26,7 @@ class TrackerModel:
 
 class TrackerFirmware(Firmware):
     device_class = "tracker"
+    host_heartbeat_wakes = False     # no dynamics: its ticks act only at its status instants
 
     def _init_physics(self) -> None:
         self.power_on_config["marker_count"] = float(self.model.marker_count)
