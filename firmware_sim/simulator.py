@@ -250,11 +250,13 @@ class Simulator:
     def _flush(self, t: float) -> None:
         plan = self.faults
         if not (plan.silence or plan.drop_rate or plan.jitter_s or plan.delay_s > 0):
+            out: list = []
             for fw in self._order:                 # no bus fault: every frame goes out now, in order
-                out = fw.outbox
-                if out:
+                if fw.outbox:
+                    out += fw.outbox
                     fw.outbox = []
-                    self._send_now(out, t)
+            if out:
+                self._send_now(out, t)
         else:
             self._flush_through_faults(plan, t)
         while self._delayed and self._delayed[0][0] <= t + 1e-12:
@@ -283,9 +285,9 @@ class Simulator:
                     self._send(msg, t)
 
     def _send_now(self, out: list, t: float) -> None:
-        """:meth:`_send` of each frame of ``out`` at ``t``.  A bus that can take the frames themselves
-        (``firmware_sim.link``'s ``hand_over``) gets the list at once, when no log needs them after (its
-        only refusal, a shut-down endpoint, refuses every frame)."""
+        """:meth:`_send` of each frame of ``out`` (every device's frames of a flush, in order) at ``t``.  A bus
+        that can take the frames themselves (``firmware_sim.link``'s ``hand_over``) gets the list at once,
+        when no log needs them after (its only refusal, a shut-down endpoint, refuses every frame)."""
         for msg in out:
             msg.timestamp = t
         hand_over = getattr(self.bus, "hand_over", None) if self.log is None else None
