@@ -16,6 +16,8 @@ then everything is flushed and summary.json says why and at which step.
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 from dataclasses import dataclass, field
 
 import host.run.steps  # noqa: F401  (registers the built-in step types)
@@ -39,6 +41,18 @@ class RunResult:
     exit_code: int
     summary: dict = field(default_factory=dict)
 
+
+
+@contextlib.contextmanager
+def _long_lived_objects_frozen():
+    """The objects alive when the control loop starts (modules, the bench, caches) moved out of the garbage
+    collector's generations for the loop (``gc.freeze``), so that its collections walk only what the loop
+    allocated; back in the oldest generation afterwards (``gc.unfreeze``), so nothing is kept for good."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 class Runner:
     """One sequence on one bench: arming, the control cycle, the steps (from the registry) and the safe stop."""
@@ -90,8 +104,9 @@ class Runner:
         try:
             self.prepare()
             self.arm()
-            for _ in self.run_steps(self.sequence.steps, {}):
-                self.cycle()
+            with _long_lived_objects_frozen():
+                for _ in self.run_steps(self.sequence.steps, {}):
+                    self.cycle()
         except RunAborted as exc:
             aborted, reason, code = True, exc.reason, exc.code
         except (CommandError, ConfigError) as exc:

@@ -228,3 +228,46 @@ def test_stuck_tension_sensor_holds_the_motor_and_aborts_naming_it(tmp_path):
     held = [p for t, p in positions if t > flagged["t"] + 0.02]
     assert held and max(held) - min(held) < 1e-9
     assert 1.0 + 0.07 <= flagged["t"] <= 1.0 + 0.1
+
+
+def test_long_lived_objects_are_frozen_only_while_the_loop_runs(tmp_path):
+    """The control loop runs with the objects alive before it outside the collector's generations, and
+    leaves nothing frozen when it ends, whether it completed or aborted."""
+    import gc
+
+    frozen_during = []
+
+    def watch(fake, t):
+        frozen_during.append(gc.get_freeze_count())
+
+    assert gc.get_freeze_count() == 0
+    (tmp_path / "ok").mkdir()
+    (tmp_path / "abort").mkdir()
+    result, _, _ = run_sequence(tmp_path / "ok", """
+        [[steps]]
+        type = "stiffen"
+        method = "sma"
+        current_a = 0.5
+        settle_s = 0.2
+        """, inject=watch, name="gc-ok")
+    assert result.ok, result.reason
+    assert frozen_during and max(frozen_during) > 1000       # the modules, bench and proxies at least
+    assert gc.get_freeze_count() == 0
+
+    def overheat(fake, t):
+        watch(fake, t)
+        dev = fake.devices["sma1"]
+        if t >= 0.5 and dev.state == "OPERATIONAL":
+            dev.state, dev.fault = "FAULT", "OVER_TEMPERATURE"
+            fake._safe(dev)
+            fake._emcy(dev, "OVER_TEMPERATURE", t, 155.0)
+
+    result, _, _ = run_sequence(tmp_path / "abort", """
+        [[steps]]
+        type = "stiffen"
+        method = "sma"
+        current_a = 1.5
+        settle_s = 10.0
+        """, inject=overheat, name="gc-abort")
+    assert result.aborted
+    assert gc.get_freeze_count() == 0
