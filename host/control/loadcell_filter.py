@@ -38,10 +38,10 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from host.control.interval_matrices import IntervalMatrices
 from host.control.white_noise import constant_velocity_q
 
 MODELS = ("random_walk", "constant_velocity")
-KEPT_INTERVALS = 64     # distinct intervals whose F and Q a filter keeps (a control loop's take a few values)
 
 
 @dataclass(frozen=True)
@@ -102,8 +102,7 @@ class LoadcellFilter:
         # S is 1 x 1: its inverse is 1 / S, bit for bit what numpy.linalg.inv returns, without LAPACK
         self.kf.inv = np.reciprocal
         self.counts = {k: 0 for k in ("ok", "nan", "saturated", "outlier", "stuck", "noisy", "none")}
-        self._cache: tuple[float, np.ndarray, np.ndarray] | None = None
-        self._built: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._matrices = IntervalMatrices(self._build_matrices)
         self.reset()
 
     def reset(self) -> None:
@@ -119,23 +118,6 @@ class LoadcellFilter:
         self._rejected: deque[bool] = deque(maxlen=self.config.burst_window)   # per reading: rejected?
         self._noisy = False
         self._clean: list[float] = []
-
-    def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        if self._cache is not None and abs(self._cache[0] - dt) <= 1e-9 * dt:   # fixed rate: build once
-            return self._cache[1], self._cache[2]
-        F, Q = self._interval_matrices(dt)
-        self._cache = (dt, F, Q)
-        return F, Q
-
-    def _interval_matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """F and Q of an interval of exactly ``dt`` s, built once per distinct ``dt`` (a clock in whole
-        microseconds makes a 10 ms loop alternate between a few intervals, e.g. 0.009999 and 0.010001 s)."""
-        kept = self._built.get(dt)
-        if kept is None:
-            if len(self._built) >= KEPT_INTERVALS:
-                self._built.clear()
-            kept = self._built[dt] = self._build_matrices(dt)
-        return kept
 
     def _build_matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """F and Q of the configured process model over ``dt`` s."""

@@ -15,9 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from host.control.interval_matrices import IntervalMatrices
 from host.control.white_noise import constant_velocity_q
-
-KEPT_INTERVALS = 64     # distinct intervals whose F and Q a filter keeps (a control loop's take a few values)
 
 
 @dataclass(frozen=True)
@@ -56,8 +55,7 @@ class TrackerFilter:
         self.config = config or TrackerFilterConfig()
         self.n = n_markers
         self._filters = []
-        self._cache: tuple[float, np.ndarray, np.ndarray] | None = None
-        self._built: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._matrices = IntervalMatrices(self._build_matrices)
         for _ in range(n_markers):
             kf = KalmanFilter(dim_x=6, dim_z=3)     # [x, y, z, vx, vy, vz]
             kf.H = np.hstack([np.eye(3), np.zeros((3, 3))])
@@ -69,23 +67,6 @@ class TrackerFilter:
         self._t: float | None = None
         self._init = np.zeros(self.n, bool)
         self._last_fix = np.full(self.n, -math.inf)
-
-    def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        if self._cache is not None and abs(self._cache[0] - dt) <= 1e-9 * dt:   # fixed rate: build once
-            return self._cache[1], self._cache[2]
-        F, Q = self._interval_matrices(dt)
-        self._cache = (dt, F, Q)
-        return F, Q
-
-    def _interval_matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """F and Q of an interval of exactly ``dt`` s, built once per distinct ``dt`` (a clock in whole
-        microseconds makes a 10 ms loop alternate between a few intervals, e.g. 0.009999 and 0.010001 s)."""
-        kept = self._built.get(dt)
-        if kept is None:
-            if len(self._built) >= KEPT_INTERVALS:
-                self._built.clear()
-            kept = self._built[dt] = self._build_matrices(dt)
-        return kept
 
     def _build_matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """F and Q of the constant-velocity model over ``dt`` s."""

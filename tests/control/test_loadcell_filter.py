@@ -173,7 +173,7 @@ def test_kept_interval_matrices_and_reciprocal_inverse_change_no_bit(model):
     # a clock in whole microseconds: a 10 ms loop alternates 0.009999/0.010001 s, with the odd other interval
     cfg = LoadcellFilterConfig(model=model, process_q=2000.0, full_scale_n=2000.0)
     fast, slow = LoadcellFilter(cfg), LoadcellFilter(cfg)
-    slow._interval_matrices = slow._build_matrices      # every interval built afresh
+    slow._matrices.interval = slow._build_matrices     # every interval built afresh
     slow.kf.inv = np.linalg.inv
     rng = np.random.default_rng(5)
     t, force = 0.0, 10.0

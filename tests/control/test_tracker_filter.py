@@ -101,7 +101,7 @@ def test_bad_inputs_are_refused():
 def test_kept_interval_matrices_change_no_bit():
     # a clock in whole microseconds: a 10 ms loop alternates 0.009999/0.010001 s, with the odd other interval
     fast, slow = TrackerFilter(2), TrackerFilter(2)
-    slow._interval_matrices = slow._build_matrices      # every interval built afresh
+    slow._matrices.interval = slow._build_matrices     # every interval built afresh
     rng = np.random.default_rng(9)
     t, truth = 0.0, np.zeros((2, 3))
     for k in range(1500):
