@@ -172,34 +172,8 @@ class ReferenceDcMotor(DcMotorFirmware):
 
     def _stalled(self, t: float, dt: float, inputs: tuple, di: float, dintegral: float, i: float, i_sp: float,
                  margin_nm: float, cap_a: float) -> None:
-        """The carriage is stalled (the load through the self-locking screw beats the drive by ``margin_nm``)
-        and only the current and the integrator move, by ``di`` and ``dintegral`` per substep.  Sleep for
-        half the substeps within which that wind-up could free the carriage (|drive| reaching the load),
-        let the current cross zero (the screw would then be back-driven), or reach the integrator's clip
-        or saturation (``cap_a``); not at all when the drift is not yet the steady one or is large."""
-        if max(abs(di), abs(dintegral)) > STALL_DRIFT_MAX_A or abs(di - dintegral) > 1e-6 * abs(dintegral):
-            return
-        rate = abs(dintegral)
-        room = [margin_nm / (self.model.torque_constant_nm_a * abs(di)) if di else math.inf,
-                (cap_a - abs(self.integral)) / rate if rate else math.inf,
-                (cap_a - abs(i_sp)) / rate if rate else math.inf]
-        if di * i < 0.0:
-            room.append(abs(i) / abs(di))
-        n = int(0.5 * min(room))
-        if n >= 2:
-            self._still, self._drift, self._drift_until = inputs, (di, dintegral), t + n * dt
-
-    def _catch_up(self, t: float, dt: float) -> None:
-        """Add the wind-up of the substeps after the last computed one and before ``t`` (closed form: a
-        constant step per substep)."""
-        di, dintegral = self._drift
-        n = round((t - self._physics_t) / dt) - 1
-        if n > 0:
-            self.i += n * di
-            self.integral += n * dintegral
-
-    def _stalled(self, t: float, dt: float, inputs: tuple, di: float, dintegral: float, i: float, i_sp: float,
-                 margin_nm: float, cap_a: float) -> None:
+        """The reference sleeps a stall only for a steady, small drift, checked here rather than by the
+        caller (the sleep itself is the firmware's)."""
         if max(abs(di), abs(dintegral)) > STALL_DRIFT_MAX_A or abs(di - dintegral) > 1e-6 * abs(dintegral):
             return
         super()._stalled(t, dt, inputs, di, dintegral, i, i_sp, margin_nm, cap_a)
