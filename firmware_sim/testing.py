@@ -118,3 +118,15 @@ class EmbeddedRig:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def count_calls(devices, method: str) -> list[int]:
+    """Wrap ``method`` (a ``(t, dt)`` tick or physics) of every firmware in ``devices`` so that each call is
+    counted; returns the one-element list whose item is the running count over all of them."""
+    calls = [0]
+    for fw in devices:
+        def counted(t, dt, _inner=getattr(fw, method)):
+            calls[0] += 1
+            _inner(t, dt)
+        setattr(fw, method, counted)
+    return calls

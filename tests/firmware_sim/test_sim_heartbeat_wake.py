@@ -10,7 +10,7 @@ import pytest
 
 from firmware_sim.daq import DaqFirmware
 from firmware_sim.loadcell import LoadCellFirmware
-from firmware_sim.testing import EmbeddedRig
+from firmware_sim.testing import EmbeddedRig, count_calls
 from firmware_sim.tracker import TrackerFirmware
 from protocol.bench_file import load_bench
 
@@ -22,13 +22,7 @@ def _scripted(stepping: str) -> tuple[list, int]:
     """Frames (timestamp, id, data) of a scripted yang-sma run and the number of sensor ticks."""
     bench = load_bench(ROOT / "benches" / "yang-sma.toml")
     with EmbeddedRig(bench, seed=5, stepping=stepping) as rig:
-        ticks = [0]
-        for fw in rig.sim.devices.values():
-            if isinstance(fw, SENSORS):
-                def counted(t, dt, _tick=fw.tick):
-                    ticks[0] += 1
-                    _tick(t, dt)
-                fw.tick = counted
+        ticks = count_calls([fw for fw in rig.sim.devices.values() if isinstance(fw, SENSORS)], "tick")
         rig.start()
         for d in bench.of_class("motor"):
             rig.command("motor", d.node, mode=1, seq=1, position_setpoint=0.001 * (-1) ** d.node)

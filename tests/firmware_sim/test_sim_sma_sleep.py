@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from firmware_sim.sma import SmaDriverFirmware
-from firmware_sim.testing import EmbeddedRig
+from firmware_sim.testing import EmbeddedRig, count_calls
 from protocol.bench_file import load_bench
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -17,12 +17,7 @@ def heating(stepping: str, overtemp_c: float | None = None) -> tuple[list, int, 
     bench = load_bench(ROOT / "benches" / "yang-sma.toml")
     with EmbeddedRig(bench, seed=4, stepping=stepping) as rig:
         smas = [fw for fw in rig.sim.devices.values() if isinstance(fw, SmaDriverFirmware)]
-        calls = [0]
-        for fw in smas:
-            def counted(t, dt, _physics=fw.physics):
-                calls[0] += 1
-                _physics(t, dt)
-            fw.physics = counted
+        calls = count_calls(smas, "physics")
         rig.heartbeat = True
         rig.run(0.1)
         if overtemp_c is not None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from firmware_sim.motor import DcMotorFirmware
-from firmware_sim.testing import EmbeddedRig
+from firmware_sim.testing import EmbeddedRig, count_calls
 from protocol.bench_file import load_bench
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -17,13 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def held(stepping: str) -> tuple[list, int, list]:
     bench = load_bench(ROOT / "benches" / "yang-sma.toml")
     with EmbeddedRig(bench, seed=5, stepping=stepping) as rig:
-        calls = [0]
-        for fw in rig.sim.devices.values():
-            if isinstance(fw, DcMotorFirmware):
-                def counted(t, dt, _physics=fw.physics):
-                    calls[0] += 1
-                    _physics(t, dt)
-                fw.physics = counted
+        calls = count_calls([fw for fw in rig.sim.devices.values() if isinstance(fw, DcMotorFirmware)], "physics")
         rig.start()
         for d in bench.of_class("motor"):      # the Conf 1.1 displacements of paper 000: rods in tension
             sp = {1: 0.004, 2: -0.002, 3: -0.002, 4: 0.002, 5: -0.004, 6: 0.002}.get(d.node, 0.001)

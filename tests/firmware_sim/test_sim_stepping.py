@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from firmware_sim.simulator import Simulator
-from firmware_sim.testing import EmbeddedRig
+from firmware_sim.testing import EmbeddedRig, count_calls
 from protocol.bench_file import load_bench
 from protocol.clock import SimClock
 
@@ -26,12 +26,7 @@ def _faults(bench) -> dict:
 def scripted(bench_name: str, stepping: str) -> tuple[list, int]:
     bench = load_bench(ROOT / "benches" / f"{bench_name}.toml")
     with EmbeddedRig(bench, seed=3, faults=_faults(bench), stepping=stepping) as rig:
-        ticks = [0]
-        for fw in rig.sim.devices.values():
-            def counted(t, dt, _tick=fw.tick):
-                ticks[0] += 1
-                _tick(t, dt)
-            fw.tick = counted
+        ticks = count_calls(rig.sim.devices.values(), "tick")
         rig.start()
         for d in bench.of_class("motor"):
             rig.command("motor", d.node, mode=1, seq=1, position_setpoint=0.001 * (1 + d.node % 3) * (-1) ** d.node)
