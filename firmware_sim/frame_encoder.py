@@ -21,11 +21,9 @@ bytes are those of packing the values again.
 from __future__ import annotations
 
 import math
-import struct
 
-from protocol.packing import _IDENTITY, _LINEAR, MessagePacker
+from protocol.packing import _IDENTITY, _LINEAR, MessagePacker, field_pack_line
 
-_F32 = struct.Struct("<f")
 CACHE_SIZE = 512            # payloads kept per message (a heartbeat's counter alone has 256)
 REPROBE_CALLS = 8 * CACHE_SIZE
 _built: dict = {}           # (packer, kind, limits) -> encoder: devices of a class share their messages' encoders
@@ -53,8 +51,7 @@ def _generate(packer: MessagePacker, limits: dict | None, kind: str):
     # equal values give equal bytes only without float32 signals (-0.0 == 0.0) and through the conversions
     # whose arithmetic is the same for every type of number (cantools' others are its own)
     cached = all(not f[4] and f[5] in (_IDENTITY, _LINEAR) for f in fields)
-    names: dict = {"isfinite": math.isfinite, "pack_f32": _F32.pack, "from_bytes": int.from_bytes,
-                   "payloads": {}, "caching": True, "hits": 0, "idle_left": 0}
+    names: dict = {"isfinite": math.isfinite, "payloads": {}, "caching": True, "hits": 0, "idle_left": 0}
     lines = ["def encode(signals):"]
     if cached:
         lines.append("    global caching, hits, idle_left")
@@ -69,7 +66,7 @@ def _generate(packer: MessagePacker, limits: dict | None, kind: str):
     if cached:
         lines += _lookup_lines(len(fields))
     for k, field in enumerate(fields):
-        lines += _pack_lines(k, field, names)
+        lines.append(field_pack_line(k, field, names, first=k == 0))
     lines.append(f"    data = payload.to_bytes({packer.length}, 'little')")
     if cached:
         lines += _store_lines()
@@ -138,24 +135,3 @@ def _review_lines() -> list[str]:
             "        caching = False",
             f"        idle_left = {REPROBE_CALLS}",
             "    hits = 0"]
-
-
-def _pack_lines(k: int, field: tuple, names: dict) -> list[str]:
-    """Source that ORs field ``k`` into ``payload`` (``MessagePacker._pack``, operation for operation)."""
-    _name, start, mask, _sign, is_float, conversion, scale, offset, conv = field
-    names[f"scale{k}"], names[f"offset{k}"], names[f"conv{k}"] = scale, offset, conv
-    if conversion == _IDENTITY:
-        # round() of an int is the int itself
-        raw = f"v{k}" if is_float else f"(v{k} if v{k}.__class__ is int else round(v{k}))"
-    elif conversion == _LINEAR:
-        # x - 0 is x for every number (-0.0 - 0 is -0.0), so a zero offset is left out
-        zero = offset == 0 and math.copysign(1.0, offset) > 0
-        raw = f"v{k} / scale{k}" if zero else f"(v{k} - offset{k}) / scale{k}"
-        if not is_float:
-            raw = f"round({raw})"
-    else:
-        raw = f"conv{k}.numeric_scaled_to_raw(v{k})"
-    if is_float:
-        raw = f"from_bytes(pack_f32({raw}), 'little')"
-    term = f"({raw}) & {mask}" if start == 0 else f"(({raw}) & {mask}) << {start}"
-    return [f"    payload = {term}" if k == 0 else f"    payload |= {term}"]

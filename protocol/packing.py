@@ -15,6 +15,7 @@ bench.dbc against cantools, bit for bit.
 """
 from __future__ import annotations
 
+import math
 import struct
 
 _F32 = struct.Struct("<f")
@@ -126,26 +127,39 @@ class MessagePacker:
                 out[name] = conv.raw_to_scaled(raw, False)
 
 
+def field_pack_line(k: int, field: tuple, env: dict, first: bool = False) -> str:
+    """One line of Python that packs field ``k`` from the local ``v{k}`` into ``payload`` (``_pack``,
+    operation for operation; ``first``: the line assigns ``payload`` instead of OR-ing into it), binding its
+    constants in ``env`` by name, so that their types stay cantools' own.  Two shortcuts keep the result:
+    ``round`` is skipped for a value that is already an int, and a zero offset is not subtracted
+    (``x - 0`` is ``x`` for every number, -0.0 included)."""
+    _name, start, mask, _sign, is_float, kind, scale, offset, conv = field
+    env[f"scale{k}"], env[f"offset{k}"], env[f"conv{k}"] = scale, offset, conv
+    env["_f32_pack"], env["_from_bytes"] = _F32.pack, int.from_bytes
+    if kind == _IDENTITY:
+        raw = f"v{k}" if is_float else f"(v{k} if v{k}.__class__ is int else round(v{k}))"
+    elif kind == _LINEAR:
+        zero = offset == 0 and math.copysign(1.0, offset) > 0
+        raw = f"v{k} / scale{k}" if zero else f"(v{k} - offset{k}) / scale{k}"
+        if not is_float:
+            raw = f"round({raw})"
+    else:
+        raw = f"conv{k}.numeric_scaled_to_raw(v{k})"
+    if is_float:
+        raw = f"_from_bytes(_f32_pack({raw}), 'little')"
+    term = f"({raw}) & {mask}" if start == 0 else f"(({raw}) & {mask}) << {start}"
+    return f"    payload = {term}" if first else f"    payload |= {term}"
+
+
 def _compile_pack(fields: tuple):
     """``_pack`` specialised to ``fields``: a function (values, payload) -> payload doing the same operations
-    on the same constants (bound by name, so that their types stay cantools' own), field by field."""
-    env: dict = {"_f32_pack": _F32.pack, "_from_bytes": int.from_bytes}
+    on the same constants, field by field (:func:`field_pack_line`)."""
+    env: dict = {}
     lines = ["def pack(values, payload):"]
-    for i, (name, start, mask, _sign, is_float, kind, scale, offset, conv) in enumerate(fields):
-        env[f"name{i}"], env[f"scale{i}"], env[f"offset{i}"], env[f"conv{i}"] = name, scale, offset, conv
-        lines.append(f"    raw = values[name{i}]")
-        if kind == _IDENTITY:
-            if not is_float:
-                lines.append("    raw = round(raw)")
-        elif kind == _LINEAR:
-            lines.append(f"    raw = (raw - offset{i}) / scale{i}")
-            if not is_float:
-                lines.append("    raw = round(raw)")
-        else:
-            lines.append(f"    raw = conv{i}.numeric_scaled_to_raw(raw)")
-        if is_float:
-            lines.append('    raw = _from_bytes(_f32_pack(raw), "little")')
-        lines.append(f"    payload |= (raw & {mask}) << {start}")
+    for i, field in enumerate(fields):
+        env[f"name{i}"] = field[0]
+        lines.append(f"    v{i} = values[name{i}]")
+        lines.append(field_pack_line(i, field, env))
     lines.append("    return payload")
     exec("\n".join(lines), env)  # noqa: S102 (code built above from the DBC's integer layout only)
     return env["pack"]
