@@ -2,13 +2,13 @@
 kept: the state transition over a stretch depends only on its length, the steady state only on the current,
 and a driver sees few of either (its substep, the stretches it sleeps through, its current setpoints), so
 each is computed once per value by the thermal model's own functions.  The update that combines them is the
-model's last line (``TwoNodeSmaThermal.response_c``, ``step_temperature_c``) operation for operation, so
-the temperatures are those of ``step_c`` / ``step_temperature_c`` bit for bit."""
+model's own (``TwoNodeSmaThermal.relax_c``; ``step_temperature_c``'s last line for one node), so the
+temperatures are those of ``step_c`` / ``step_temperature_c`` bit for bit."""
 from __future__ import annotations
 
 import math
 
-from models.sma_thermal import SmaThermalParams, TwoNodeSmaThermal, _expm2, steady_temperature_c
+from models.sma_thermal import SmaThermalParams, TwoNodeSmaThermal, steady_temperature_c
 
 CACHE_SIZE = 256        # values kept per table (substeps and stretches; currents); cleared when full
 
@@ -31,14 +31,13 @@ class ThermalStep:
         if ss is None:
             ss = _remember(self._steady, current_a, self._steady_of(current_a))
         if self.two_node:
-            x0 = (wire_c - ss[0], body_c - ss[1])
-            return ss[0] + e[0] * x0[0] + e[1] * x0[1], ss[1] + e[2] * x0[0] + e[3] * x0[1]
+            return self.thermal.relax_c((wire_c, body_c), ss, e)
         return ss + (wire_c - ss) * e, body_c
 
     def _transition_of(self, dt_s: float):
         th = self.thermal
         if self.two_node:
-            return _expm2(th._system()[0], dt_s)
+            return th.transition(dt_s)
         return math.exp(-dt_s / th.time_constant_s)
 
     def _steady_of(self, current_a: float):

@@ -140,8 +140,18 @@ class TwoNodeSmaThermal:
     def response_c(self, start_c: tuple[float, float], current_a: float, t_s: float) -> tuple[float, float]:
         """Exact (wire, body) temperatures ``t_s`` after ``start_c`` with the current held constant, degC."""
         ss = self.steady_state_c(current_a)
+        return self.relax_c(start_c, ss, self.transition(t_s))
+
+    def transition(self, t_s: float) -> tuple[float, float, float, float]:
+        """The network's state transition over ``t_s``, exp(M t_s), row-major 2 x 2."""
+        return _expm2(self._system()[0], t_s)
+
+    @staticmethod
+    def relax_c(start_c: tuple[float, float], steady_c: tuple[float, float],
+                transition: tuple[float, float, float, float]) -> tuple[float, float]:
+        """(wire, body) temperatures, degC, of ``start_c`` relaxed toward ``steady_c`` by ``transition``."""
+        ss, e = steady_c, transition
         x0 = (start_c[0] - ss[0], start_c[1] - ss[1])
-        e = _expm2(self._system()[0], t_s)
         return (ss[0] + e[0] * x0[0] + e[1] * x0[1], ss[1] + e[2] * x0[0] + e[3] * x0[1])
 
     def step_c(self, state_c: tuple[float, float], current_a: float, dt_s: float) -> tuple[float, float]:
